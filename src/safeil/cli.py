@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import pkgutil
 import sys
 from collections.abc import Sequence
 
-# Order shown in --help.
-COMMAND_MODULES: tuple[str, ...] = ("envs", "demo")
+import safeil.commands
+
+
+def command_modules() -> list[str]:
+    """Names of the modules in ``safeil.commands``; each one adds its subcommand(s)."""
+    return sorted(info.name for info in pkgutil.iter_modules(safeil.commands.__path__))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -20,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
-    for name in COMMAND_MODULES:
+    for name in command_modules():
         module = importlib.import_module(f"safeil.commands.{name}")
         module.register(subparsers)
     return parser
