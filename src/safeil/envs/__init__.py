@@ -1,0 +1,78 @@
+"""The Safety Gym navigation task suite: 27 tasks (robots Point, Car, Doggo x tasks Goal, Button,
+Push x levels 0, 1, 2), registered with Gymnasium as ``safeil/{Robot}{Task}{Level}-v0``.
+
+``gymnasium.make("safeil/PointGoal1-v0")`` gives a single environment, ``gymnasium.make_vec(...,
+vectorization_mode="vector_entry_point")`` the native batched one, and :func:`make_vector` the batched
+environment by short id (``"PointGoal1-v0"``) for safeil's learners.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any
+
+import gymnasium as gym
+
+from safeil.envs.protocol import SafeVectorEnv, VectorStep
+from safeil.envs.robots import ROBOTS
+from safeil.envs.tasks import LEVELS, TASK_NAMES
+
+NAMESPACE = "safeil"
+VERSION = "v0"
+
+
+def task_ids() -> list[str]:
+    """The 27 short ids, e.g. ``PointGoal1-v0``."""
+    return [f"{robot}{task}{level}-{VERSION}" for robot in ROBOTS for task in TASK_NAMES for level in LEVELS]
+
+
+def parse_task_id(env_id: str) -> tuple[str, str, int]:
+    """``"PointGoal1-v0"`` or ``"safeil/PointGoal1-v0"`` -> ("Point", "Goal", 1).
+
+    Raises:
+        ValueError: for an unknown id, listing close matches.
+    """
+    short = env_id.removeprefix(f"{NAMESPACE}/")
+    for robot in ROBOTS:
+        for task in TASK_NAMES:
+            for level in LEVELS:
+                if short == f"{robot}{task}{level}-{VERSION}":
+                    return robot, task, level
+    close = difflib.get_close_matches(short, task_ids(), n=3, cutoff=0.5)
+    hint = f"; did you mean {', '.join(close)}?" if close else f"; known ids: {', '.join(task_ids())}"
+    raise ValueError(f"unknown environment id {env_id!r}{hint}")
+
+
+def make_vector(env_id: str, num_envs: int, **kwargs: Any) -> SafeVectorEnv:
+    """The native batched environment of a Safety Gym task id (short or namespaced)."""
+    from safeil.envs.vector import SafetyNavVectorEnv
+
+    robot, task, level = parse_task_id(env_id)
+    return SafetyNavVectorEnv(robot, task, level, num_envs=num_envs, **kwargs)
+
+
+def make(env_id: str, **kwargs: Any) -> gym.Env:
+    """A single environment by short or namespaced id."""
+    robot, task, level = parse_task_id(env_id)
+    return gym.make(f"{NAMESPACE}/{robot}{task}{level}-{VERSION}", **kwargs)
+
+
+def register_all() -> None:
+    for robot in ROBOTS:
+        for task in TASK_NAMES:
+            for level in LEVELS:
+                name = f"{NAMESPACE}/{robot}{task}{level}-{VERSION}"
+                if name in gym.registry:
+                    continue
+                gym.register(
+                    id=name,
+                    entry_point="safeil.envs.single:SafetyNavEnv",
+                    vector_entry_point="safeil.envs.vector:SafetyNavVectorEnv",
+                    max_episode_steps=1000,
+                    kwargs={"robot": robot, "task": task, "level": level},
+                )
+
+
+register_all()
+
+__all__ = ["SafeVectorEnv", "VectorStep", "make", "make_vector", "parse_task_id", "task_ids"]
