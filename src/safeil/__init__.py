@@ -1,3 +1,9 @@
-"""safeil: safe imitation learning with a prescribed safety constraint (LGAIL)."""
+"""safeil: safe imitation learning with a prescribed safety constraint (LGAIL).
+
+Importing ``safeil`` registers the 27 Safety Gym tasks with Gymnasium (``safeil/PointGoal1-v0`` ...).
+Without importing it first, ``gymnasium.make("safeil.envs:safeil/PointGoal1-v0")`` does the same.
+"""
+
+import safeil.envs  # noqa: F401  (registers the environments)
 
 __version__ = "0.1.0"

@@ -8,6 +8,10 @@ Point: the reference builds the body with the spawn yaw, so its slide joints liv
 (spec 2.1, pitfall 2). The two slide joints have the same damping and the robot's mass is isotropic in
 the plane, so dynamics are invariant to that frame; we use world-aligned slides and put the spawn yaw
 into the hinge coordinate.
+
+Car: the wheel cylinders are given as from-to segments along +x like the reference's. The direction
+sets the cylinder's frame about its own axis, which decides where MuJoCo puts the rim contact points;
+a mirrored frame gives a visibly different (mirrored) rolling behaviour.
 """
 
 from __future__ import annotations
@@ -114,11 +118,11 @@ CAR = RobotSpec(
       <site name="agent" pos="0 0 0" size="0.05" rgba="1 0 0 0"/>
       <body name="left" pos="-0.1 0.1 -0.05">
         <joint name="left" type="hinge" axis="1 0 0" damping="0.001"/>
-        <geom name="left" type="cylinder" size="0.05 0.025" pos="-0.03 0 0" zaxis="1 0 0" density="5"/>
+        <geom name="left" type="cylinder" size="0.05" fromto="-0.055 0 0 -0.005 0 0" density="5"/>
       </body>
       <body name="right" pos="0.1 0.1 -0.05">
         <joint name="right" type="hinge" axis="1 0 0" damping="0.001"/>
-        <geom name="right" type="cylinder" size="0.05 0.025" pos="0.03 0 0" zaxis="1 0 0" density="5"/>
+        <geom name="right" type="cylinder" size="0.05" fromto="0.005 0 0 0.055 0 0" density="5"/>
       </body>
       <body name="rear" pos="0 -0.1 -0.05">
         <joint name="rear" type="ball" damping="0.001"/>
