@@ -29,18 +29,13 @@ from typing import Literal
 
 import numpy as np
 
-from safeil.tabular.cmdp import (
-    evaluate_policy,
-    expected_cost,
-    expected_return,
-    state_action_visitation,
-)
+from safeil.tabular.cmdp import evaluate_policy, state_action_visitation
 from safeil.tabular.objective import (
     AdversaryGradient,
     ImitationProblem,
-    adversary_gradient,
+    adversary_gradient_from_moments,
     marginal_maximum_from_visitation,
-    objective,
+    objective_from_visitation,
     sampled_adversary_gradient,
 )
 
@@ -162,18 +157,16 @@ def adam_step(
         (alpha-tilde_{k+1}, m_k, v_k).
     """
     descent_gradient = -ascent_direction
-    second_moment = second_moment_decay * state.second_moment + (1.0 - second_moment_decay) * descent_gradient**2
+    second_moment = (
+        second_moment_decay * state.second_moment + (1.0 - second_moment_decay) * descent_gradient**2
+    )
     first_moment = momentum * state.first_moment + (1.0 - momentum) * descent_gradient
     parameters = state.parameters - step * first_moment / np.sqrt(second_moment)
     return AdamState(np.clip(parameters, lower, upper), first_moment, second_moment)
 
 
 def mirror_descent_step(
-    policy: np.ndarray,
-    reward_action_values: np.ndarray,
-    cost_action_values: np.ndarray,
-    multiplier: float,
-    step_size: float,
+    policy: np.ndarray, lagrangian_action_values: np.ndarray, step_size: float
 ) -> np.ndarray:
     """Closed form of Eq. 5 with the KL Bregman distance.
 
@@ -182,15 +175,13 @@ def mirror_descent_step(
 
     Args:
         policy: ``[S, A]`` pi_t with positive entries.
-        reward_action_values: ``[S, A]`` Q_{r_alpha_t}^{pi_t}.
-        cost_action_values: ``[S, A]`` Q_c^{pi_t}.
-        multiplier: lambda_t.
+        lagrangian_action_values: ``[S, A]`` Q_{r_alpha_t}^{pi_t} - lambda_t Q_c^{pi_t}.
         step_size: eta_t.
 
     Returns:
         ``[S, A]`` pi_{t+1}.
     """
-    logits = np.log(policy) + step_size * (reward_action_values - multiplier * cost_action_values)
+    logits = np.log(policy) + step_size * lagrangian_action_values
     logits -= logits.max(axis=1, keepdims=True)
     weights = np.exp(logits)
     return weights / weights.sum(axis=1, keepdims=True)
@@ -216,11 +207,17 @@ def run_lgail(problem: ImitationProblem, config: LgailConfig) -> LgailHistory:
     multipliers = np.zeros(total_steps)
     costs = np.zeros(total_steps + 1)
     returns = np.zeros(total_steps + 1)
+    scale = 1.0 / (1.0 - cmdp.discount)
+    expert_visitation = problem.expert_visitation
+    flat_features = discriminator.features.reshape(-1, num_parameters)
     for iteration in range(total_steps):
         visitation = state_action_visitation(cmdp, policy)
-        costs[iteration] = expected_cost(cmdp, policy)
-        returns[iteration] = expected_return(cmdp, policy, cmdp.reward)
+        costs[iteration] = scale * float(np.sum(visitation * cmdp.cost))
+        returns[iteration] = scale * float(np.sum(visitation * cmdp.reward))
         marginal_values[iteration] = marginal_maximum_from_visitation(problem, visitation).value
+        # Lemma 1 depends on theta_t only through these two moments, fixed during the inner loop.
+        feature_gap = scale * ((expert_visitation - visitation).reshape(-1) @ flat_features)
+        cost = costs[iteration]
         chosen_index = int(rng.integers(inner_steps))
         chosen = state.parameters
         for inner_step in range(inner_steps):
@@ -229,7 +226,7 @@ def run_lgail(problem: ImitationProblem, config: LgailConfig) -> LgailHistory:
             alpha, multiplier = state.parameters[:-1], float(state.parameters[-1])
             gradient: AdversaryGradient
             if config.gradient_mode == "exact":
-                gradient = adversary_gradient(problem, visitation, alpha, multiplier)
+                gradient = adversary_gradient_from_moments(problem, feature_gap, cost, alpha, multiplier)
             else:
                 gradient = sampled_adversary_gradient(
                     problem, visitation, alpha, multiplier, config.samples_per_step, rng
@@ -246,14 +243,16 @@ def run_lgail(problem: ImitationProblem, config: LgailConfig) -> LgailHistory:
             )
         alpha, multiplier = chosen[:-1], float(chosen[-1])
         multipliers[iteration] = multiplier
-        inner_suboptimality[iteration] = marginal_values[iteration] - objective(
-            problem, policy, alpha, multiplier
+        inner_suboptimality[iteration] = marginal_values[iteration] - objective_from_visitation(
+            problem, visitation, alpha, multiplier
         )
-        reward_values = evaluate_policy(cmdp, policy, discriminator.reward(alpha)).action_values
-        cost_values = evaluate_policy(cmdp, policy, cmdp.cost).action_values
-        policy = mirror_descent_step(policy, reward_values, cost_values, multiplier, step_size)
-    costs[total_steps] = expected_cost(cmdp, policy)
-    returns[total_steps] = expected_return(cmdp, policy, cmdp.reward)
+        # Q is linear in the signal: Q_{r_alpha - lambda c} = Q_{r_alpha} - lambda Q_c, one solve.
+        lagrangian_signal = discriminator.reward(alpha) - multiplier * cmdp.cost
+        lagrangian_values = evaluate_policy(cmdp, policy, lagrangian_signal).action_values
+        policy = mirror_descent_step(policy, lagrangian_values, step_size)
+    final_visitation = state_action_visitation(cmdp, policy)
+    costs[total_steps] = scale * float(np.sum(final_visitation * cmdp.cost))
+    returns[total_steps] = scale * float(np.sum(final_visitation * cmdp.reward))
     return LgailHistory(
         marginal_values=marginal_values,
         inner_suboptimality=inner_suboptimality,

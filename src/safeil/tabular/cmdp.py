@@ -95,9 +95,7 @@ def check_policy(cmdp: FiniteCMDP, policy: np.ndarray) -> None:
     expected_shape = (cmdp.num_states, cmdp.num_actions)
     if policy.shape != expected_shape:
         raise ValueError(f"policy must have shape {expected_shape}, got {policy.shape}")
-    if np.any(policy < -_PROBABILITY_TOLERANCE) or not np.allclose(
-        policy.sum(axis=1), 1.0, atol=1e-7
-    ):
+    if np.any(policy < -_PROBABILITY_TOLERANCE) or not np.allclose(policy.sum(axis=1), 1.0, atol=1e-7):
         raise ValueError("policy rows must be probability vectors")
 
 

@@ -20,6 +20,8 @@ import numpy as np
 from scipy.optimize import LinearConstraint, minimize
 
 from safeil.tabular.cmdp import (
+    FiniteCMDP,
+    evaluate_policy,
     expected_cost,
     occupancy_constraints,
     policy_from_visitation,
@@ -38,6 +40,8 @@ class GroundTruth:
 
     Attributes:
         value: g(theta*), evaluated exactly at the recovered policy.
+        certified_gap: the Frank-Wolfe duality gap at the recovered policy, an upper bound on
+            ``value - min g`` (infinite with the hard cost constraint, where it does not apply).
         policy: ``[S, A]`` pi_{theta*}.
         visitation: ``[S, A]`` nu_{pi_{theta*}}.
         alpha: ``[q]`` the maximising alpha at theta*.
@@ -46,6 +50,7 @@ class GroundTruth:
     """
 
     value: float
+    certified_gap: float
     policy: np.ndarray
     visitation: np.ndarray
     alpha: np.ndarray
@@ -54,7 +59,7 @@ class GroundTruth:
 
 
 def solve_ground_truth(
-    problem: ImitationProblem, hard_cost_constraint: bool = False, tolerance: float = 1e-14
+    problem: ImitationProblem, hard_cost_constraint: bool = False, tolerance: float = 1e-15
 ) -> GroundTruth:
     """Minimise g over the visitation polytope (see the module docstring).
 
@@ -74,14 +79,19 @@ def solve_ground_truth(
         cost_row = cmdp.cost.reshape(1, -1) / (1.0 - cmdp.discount)
         constraints.append(LinearConstraint(cost_row, -np.inf, problem.cost_limit))
 
+    # The expert's visitation is feasible for the flow constraints and a good starting point. SLSQP's
+    # stopping rule is relative to the objective's scale, which is proportional to 1 / regulariser weight;
+    # normalising by the starting value makes the solution equally accurate at every scale.
+    start = problem.expert_visitation.reshape(-1)
+    start_value = marginal_maximum_from_visitation(problem, problem.expert_visitation).value
+    scale = 1.0 / max(start_value, 1e-12)
+
     def value(flat: np.ndarray) -> float:
-        return marginal_maximum_from_visitation(problem, flat.reshape(shape)).value
+        return scale * marginal_maximum_from_visitation(problem, flat.reshape(shape)).value
 
     def gradient(flat: np.ndarray) -> np.ndarray:
-        return marginal_maximum_visitation_gradient(problem, flat.reshape(shape)).reshape(-1)
+        return scale * marginal_maximum_visitation_gradient(problem, flat.reshape(shape)).reshape(-1)
 
-    # The expert's visitation is feasible for the flow constraints and a good starting point.
-    start = problem.expert_visitation.reshape(-1)
     result = minimize(
         value,
         start,
@@ -94,11 +104,45 @@ def solve_ground_truth(
     policy = policy_from_visitation(result.x.reshape(shape))
     visitation = state_action_visitation(cmdp, policy)
     maximum = marginal_maximum_from_visitation(problem, visitation)
+    certificate = np.inf if hard_cost_constraint else frank_wolfe_gap(problem, policy)
     return GroundTruth(
         value=maximum.value,
+        certified_gap=certificate,
         policy=policy,
         visitation=visitation,
         alpha=maximum.alpha,
         multiplier=maximum.multiplier,
         cost=expected_cost(cmdp, policy),
     )
+
+
+def frank_wolfe_gap(problem: ImitationProblem, policy: np.ndarray) -> float:
+    """Certified bound ``g(pi) - min g <= <grad g(nu_pi), nu_pi - nu'>`` maximised over visitations nu'.
+
+    g is convex in nu, so its linearisation at nu_pi lower-bounds it; minimising the linearisation over the
+    visitation polytope is a planning problem with per-step signal grad g, solved exactly by policy
+    iteration.
+    """
+    cmdp = problem.cmdp
+    visitation = state_action_visitation(cmdp, policy)
+    gradient = marginal_maximum_visitation_gradient(problem, visitation)
+    best_policy = minimising_policy(cmdp, gradient)
+    best_values = evaluate_policy(cmdp, best_policy, gradient).state_values
+    linear_minimum = (1.0 - cmdp.discount) * float(cmdp.initial_distribution @ best_values)
+    return max(float(np.sum(gradient * visitation)) - linear_minimum, 0.0)
+
+
+def minimising_policy(cmdp: FiniteCMDP, signal: np.ndarray, max_iterations: int = 1000) -> np.ndarray:
+    """A deterministic policy minimising V(pi, signal), by exact policy iteration; shape ``[S, A]``."""
+    actions = np.zeros(cmdp.num_states, dtype=np.int64)
+    identity = np.eye(cmdp.num_actions)
+    for _ in range(max_iterations):
+        policy = identity[actions]
+        values = evaluate_policy(cmdp, policy, signal).action_values
+        current = values[np.arange(cmdp.num_states), actions]
+        # Switch only on a strict improvement so that policy iteration terminates.
+        improved = values.min(axis=1) < current - 1e-12 * (1.0 + np.abs(current))
+        if not np.any(improved):
+            return policy
+        actions = np.where(improved, values.argmin(axis=1), actions)
+    raise RuntimeError(f"policy iteration did not converge in {max_iterations} iterations")

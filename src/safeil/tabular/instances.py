@@ -20,8 +20,8 @@ Hazard gridworld (``hazard_gridworld``), version 1. The default layout is::
   ``1 - expert_noise``, otherwise a uniformly random action |
 
 The expert walks straight through the hazard strip; the safe detour through the gap on the right is
-six steps longer. With the defaults (gamma = 0.9, slip = 0.1, noise = 0.2) J_C(pi_E) is about 0.57,
-and the default cost limit d0 = 0.2 makes the expert unsafe.
+six steps longer. With the defaults (gamma = 0.9, slip = 0.1, noise = 0.2) J_C(pi_E) is about 0.99,
+and the default cost limit d0 = 0.3 makes the expert unsafe.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def hazard_gridworld(
     discount: float = 0.9,
     slip: float = 0.1,
     expert_noise: float = 0.2,
-    cost_limit: float = 0.2,
+    cost_limit: float = 0.3,
 ) -> GridworldInstance:
     """Build the hazard gridworld described in the module docstring.
 
@@ -136,9 +136,7 @@ def hazard_gridworld(
     return GridworldInstance(cmdp, expert_policy, cost_limit, layout)
 
 
-def random_cmdp(
-    num_states: int, num_actions: int, discount: float, rng: np.random.Generator
-) -> FiniteCMDP:
+def random_cmdp(num_states: int, num_actions: int, discount: float, rng: np.random.Generator) -> FiniteCMDP:
     """A random CMDP with Dirichlet transitions, uniform rewards, 0/1 costs and a random zeta."""
     if num_states < 1 or num_actions < 1:
         raise ValueError(f"num_states and num_actions must be >= 1, got {num_states}, {num_actions}")

@@ -29,6 +29,7 @@ problem with the multiplier fixed at zero (``with_multiplier=False``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -36,7 +37,6 @@ from safeil.tabular.cmdp import (
     FiniteCMDP,
     check_policy,
     evaluate_policy,
-    expected_cost,
     state_action_visitation,
     state_visitation,
 )
@@ -135,9 +135,9 @@ class ImitationProblem:
         if not (np.isfinite(self.lambda_max) and self.lambda_max > 0):
             raise ValueError(f"lambda_max must be finite and > 0, got {self.lambda_max}")
 
-    @property
+    @cached_property
     def expert_visitation(self) -> np.ndarray:
-        """nu_{pi_E}, ``[S, A]``."""
+        """nu_{pi_E}, ``[S, A]`` (computed once)."""
         return state_action_visitation(self.cmdp, self.expert_policy)
 
 
@@ -171,11 +171,20 @@ class MarginalMaximum:
 
 def objective(problem: ImitationProblem, policy: np.ndarray, alpha: np.ndarray, multiplier: float) -> float:
     """F(theta, alpha, lambda) of Eq. 4 for ``policy`` = pi_theta ``[S, A]``."""
+    return objective_from_visitation(
+        problem, state_action_visitation(problem.cmdp, policy), alpha, multiplier
+    )
+
+
+def objective_from_visitation(
+    problem: ImitationProblem, visitation: np.ndarray, alpha: np.ndarray, multiplier: float
+) -> float:
+    """F of Eq. 4 written with nu_pi ``[S, A]``: V(pi, r) = <nu_pi, r> / (1 - gamma) (appendix A.1)."""
     cmdp = problem.cmdp
+    scale = 1.0 / (1.0 - cmdp.discount)
     reward = problem.discriminator.reward(alpha)
-    difference = problem.expert_visitation - state_action_visitation(cmdp, policy)
-    imitation = float(np.sum(difference * reward)) / (1.0 - cmdp.discount)
-    constraint = multiplier * (expected_cost(cmdp, policy) - problem.cost_limit)
+    imitation = scale * float(np.sum((problem.expert_visitation - visitation) * reward))
+    constraint = multiplier * (scale * float(np.sum(visitation * cmdp.cost)) - problem.cost_limit)
     return imitation + constraint - problem.regulariser.value(alpha, multiplier)
 
 
@@ -187,7 +196,9 @@ def adversary_gradient(
     dF/dalpha_i = sum_{s,a} (nu_E - nu_pi)(s, a) phi_i(s, a) / (1 - gamma) - dpsi/dalpha_i and
     dF/dlambda = J_C(pi) - d0 - dpsi/dlambda, with J_C(pi) = <nu_pi, c> / (1 - gamma).
     """
-    return _adversary_gradient_from_visitations(problem, problem.expert_visitation, visitation, alpha, multiplier)
+    return _adversary_gradient_from_visitations(
+        problem, problem.expert_visitation, visitation, alpha, multiplier
+    )
 
 
 def sampled_adversary_gradient(
@@ -212,7 +223,9 @@ def sampled_adversary_gradient(
     policy_counts = rng.multinomial(num_samples, _as_probabilities(visitation))
     expert_empirical = expert_counts.reshape(shape) / num_samples
     policy_empirical = policy_counts.reshape(shape) / num_samples
-    return _adversary_gradient_from_visitations(problem, expert_empirical, policy_empirical, alpha, multiplier)
+    return _adversary_gradient_from_visitations(
+        problem, expert_empirical, policy_empirical, alpha, multiplier
+    )
 
 
 def policy_gradient(
@@ -275,15 +288,32 @@ def _adversary_gradient_from_visitations(
     alpha: np.ndarray,
     multiplier: float,
 ) -> AdversaryGradient:
-    cmdp, regulariser = problem.cmdp, problem.regulariser
-    scale = 1.0 / (1.0 - cmdp.discount)
-    alpha_gradient = scale * np.einsum(
-        "saq,sa->q", problem.discriminator.features, expert_visitation - visitation
-    )
-    alpha_gradient = alpha_gradient - regulariser.alpha_weight * alpha
+    scale = 1.0 / (1.0 - problem.cmdp.discount)
+    flat_features = problem.discriminator.features.reshape(-1, problem.discriminator.num_parameters)
+    feature_gap = scale * ((expert_visitation - visitation).reshape(-1) @ flat_features)
+    cost = scale * float(np.sum(visitation * problem.cmdp.cost))
+    return adversary_gradient_from_moments(problem, feature_gap, cost, alpha, multiplier)
+
+
+def adversary_gradient_from_moments(
+    problem: ImitationProblem, feature_gap: np.ndarray, cost: float, alpha: np.ndarray, multiplier: float
+) -> AdversaryGradient:
+    """Lemma 1 written with the two moments of the policy that it depends on.
+
+    Args:
+        problem: the imitation problem.
+        feature_gap: ``[q]`` (an estimate of) sum_{s,a} (nu_E - nu_pi)(s, a) phi(s, a) / (1 - gamma).
+        cost: (an estimate of) J_C(pi).
+        alpha: ``[q]``.
+        multiplier: lambda.
+
+    Returns:
+        grad_{alpha, lambda} F; the multiplier part is 0 for plain GAIL.
+    """
+    regulariser = problem.regulariser
+    alpha_gradient = feature_gap - regulariser.alpha_weight * alpha
     multiplier_gradient = 0.0
     if problem.with_multiplier:
-        cost = scale * float(np.sum(visitation * cmdp.cost))
         multiplier_gradient = cost - problem.cost_limit - regulariser.lambda_weight * multiplier
     return AdversaryGradient(alpha=alpha_gradient, multiplier=multiplier_gradient)
 
