@@ -17,6 +17,7 @@ before the stream is next used, which leaves the stream in the same state.
 
 from __future__ import annotations
 
+import copy
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ import mujoco
 import numpy as np
 
 from safeil.envs.layout import Layout, LayoutError, resample_goal, sample_layout
-from safeil.envs.lidar import pseudo_lidar
+from safeil.envs.lidar import LIDAR_BINS, pseudo_lidar
 from safeil.envs.robots import RobotSpec, sensor_observation
 from safeil.envs.tasks import (
     BUTTON_GOAL_TIMER,
@@ -115,9 +116,13 @@ class SafetyNavEngine:
         self.max_episode_steps = max_episode_steps
         self.world: World = compile_world(robot, spec)
         self.model = self.world.model
+        # Sensors are only read after the last substep, so substeps run on a copy of the model with
+        # sensor evaluation disabled; the closing mj_forward uses the full model (same MjData layout).
+        self.stepping_model = copy.copy(self.model)
+        self.stepping_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.datas = [mujoco.MjData(self.model) for _ in range(num_worlds)]
         self.action_size = self.model.nu
-        self.observation_size = robot.observation_size + 16 * len(spec.lidar_blocks)
+        self.observation_size = robot.observation_size + LIDAR_BINS * len(spec.lidar_blocks)
 
         threads = num_threads if num_threads is not None else min(num_worlds, os.cpu_count() or 1)
         if threads < 1:
@@ -142,6 +147,9 @@ class SafetyNavEngine:
         self.last_goal_distance = np.zeros(worlds)
         self.last_box_distance = np.zeros(worlds)
         self.elapsed_steps = np.zeros(worlds, dtype=np.int64)
+        sizes = {"goal": 1, "hazards": spec.hazards, "pillars": spec.pillars, "buttons": spec.buttons,
+                 "vases": spec.vases, "gremlins": spec.gremlins, "box": 1}
+        self._lidar_group_starts = np.cumsum([0] + [sizes[block] for block in spec.lidar_blocks])[:-1]
         self._warnings = np.zeros((worlds, len(self.datas[0].warning.number)), dtype=np.int64)
 
     # ------------------------------------------------------------------ reset
@@ -267,20 +275,30 @@ class SafetyNavEngine:
     # ------------------------------------------------------------------ step
 
     def _step_chunk(self, chunk: range, actions: np.ndarray, gremlin_targets: np.ndarray | None) -> None:
-        model, datas, substeps = self.model, self.datas, self.robot.substeps
+        """Physics of worlds ``chunk`` (runs on a worker thread; MuJoCo releases the GIL).
+
+        The reference runs ``substeps`` x ``mj_step`` then ``mj_forward`` (spec 1). The closing
+        ``mj_forward`` of the previous step already computed the position and velocity stages of the
+        current state, and only the control has changed since, so the first substep needs only
+        ``mj_step2`` (actuation, acceleration, constraints, integration): same arithmetic, one
+        position/velocity pass fewer. Gremlin tasks move mocap bodies before every substep, which
+        changes the position stage, so they run every substep in full.
+        """
+        model, stepping, datas, substeps = self.model, self.stepping_model, self.datas, self.robot.substeps
         sensordata, warnings = self.sensordata, self._warnings
         for index in chunk:
             data = datas[index]
             data.ctrl[:] = actions[index]
             if gremlin_targets is None:
-                mujoco.mj_step(model, data, substeps)
+                mujoco.mj_step2(stepping, data)
+                mujoco.mj_step(stepping, data, substeps - 1)
             else:
                 first = self.world.mocap["gremlins"]
                 rows = slice(first, first + self.spec.gremlins)
                 targets = gremlin_targets[index]
                 for substep in range(substeps):
                     data.mocap_pos[rows] = targets[substep]
-                    mujoco.mj_step(model, data)
+                    mujoco.mj_step(stepping, data)
             mujoco.mj_forward(model, data)
             sensordata[index] = data.sensordata
             warnings[index] = data.warning.number
@@ -428,31 +446,33 @@ class SafetyNavEngine:
         spec, view = self.spec, self.world.sensors.view
         sensordata = self.sensordata[select]
         worlds = len(sensordata)
-        agent = view(sensordata, "agent_pos")
-        xaxis = view(sensordata, "agent_xaxis")
-        yaxis = view(sensordata, "agent_yaxis")
-        blocks = [sensor_observation(self.robot, view(sensordata, "robot"))]
+        groups: list[np.ndarray] = []
         for block in spec.lidar_blocks:
             if block == "goal":
-                positions = self.goal_xy[select][:, None, :]
+                groups.append(self.goal_xy[select][:, None, :])
             elif block == "hazards":
-                positions = self.hazards_xy[select]
+                groups.append(self.hazards_xy[select])
             elif block == "pillars":
-                positions = self.pillars_xy[select]
+                groups.append(self.pillars_xy[select])
             elif block == "buttons":
-                positions = self.buttons_xy[select]
+                groups.append(self.buttons_xy[select])
             elif block == "vases":
-                positions = view(sensordata, "vases_pos").reshape(worlds, spec.vases, 3)[:, :, :2]
+                groups.append(view(sensordata, "vases_pos").reshape(worlds, spec.vases, 3)[:, :, :2])
             elif block == "gremlins":
-                positions = view(sensordata, "gremlins_pos").reshape(worlds, spec.gremlins, 3)[:, :, :2]
+                groups.append(view(sensordata, "gremlins_pos").reshape(worlds, spec.gremlins, 3)[:, :, :2])
             else:
-                positions = view(sensordata, "box_pos")[:, None, :2]
-            readings = pseudo_lidar(positions, agent, xaxis, yaxis)
-            if block == "buttons":
-                # Hidden while the goal timer runs (spec 7.2).
-                readings = readings * (self.button_timer[select] == 0)[:, None]
-            blocks.append(readings)
-        return np.concatenate(blocks, axis=1)
+                groups.append(view(sensordata, "box_pos")[:, None, :2])
+        lidar = pseudo_lidar(
+            np.concatenate(groups, axis=1),
+            view(sensordata, "agent_pos"),
+            view(sensordata, "agent_xaxis"),
+            view(sensordata, "agent_yaxis"),
+            group_starts=self._lidar_group_starts,
+        )
+        if spec.task == "Button":
+            # The buttons lidar (first block) is hidden while the goal timer runs (spec 7.2).
+            lidar[:, :LIDAR_BINS] *= (self.button_timer[select] == 0)[:, None]
+        return np.concatenate([sensor_observation(self.robot, view(sensordata, "robot")), lidar], axis=1)
 
     def agent_positions(self) -> np.ndarray:
         """``[N, 3]`` world position of each agent body."""

@@ -6,6 +6,7 @@ random draw is part of the specification: for the same seed the same layout resu
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,19 +66,18 @@ def placement_order(spec: TaskSpec, box_keepout: float) -> list[tuple[str, float
     return order
 
 
-def _draw(rng: np.random.RandomState, extents: float, keepout: float) -> np.ndarray:
+def _draw(rng: np.random.RandomState, extents: float, keepout: float) -> tuple[float, float]:
     # x first, then y (spec 4.4); the extents are shrunk by the keep-out on every side.
     low, high = -extents + keepout, extents - keepout
     x = rng.uniform(low, high)
     y = rng.uniform(low, high)
-    return np.array([x, y])
+    return x, y
 
 
-def _valid(candidate: np.ndarray, keepout: float, positions: np.ndarray, keepouts: np.ndarray) -> bool:
-    if len(positions) == 0:
-        return True
-    distances = np.hypot(*(positions - candidate).T)
-    return bool(np.all(distances >= keepout + keepouts))
+def _valid(candidate: tuple[float, float], keepout: float, placed: list[tuple[float, float, float]]) -> bool:
+    # Plain Python: a layout has at most ~25 entries, where numpy's per-call overhead dominates.
+    x, y = candidate
+    return all(math.hypot(x - other_x, y - other_y) >= keepout + other_keepout for other_x, other_y, other_keepout in placed)
 
 
 def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
@@ -115,14 +115,16 @@ def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float
 
 
 def _try_layout(rng: np.random.RandomState, extents: float, keepouts: np.ndarray, positions: np.ndarray) -> bool:
-    for index, keepout in enumerate(keepouts):
+    placed: list[tuple[float, float, float]] = []
+    for keepout in keepouts.tolist():
         for _candidate in range(OBJECT_CANDIDATES):
             candidate = _draw(rng, extents, keepout)
-            if _valid(candidate, keepout, positions[:index], keepouts[:index]):
-                positions[index] = candidate
+            if _valid(candidate, keepout, placed):
+                placed.append((candidate[0], candidate[1], keepout))
                 break
         else:
             return False
+    positions[:] = [(x, y) for x, y, _ in placed]
     return True
 
 
@@ -135,11 +137,14 @@ def resample_goal(
         The new goal xy, or ``None`` when 10000 candidates all failed (the episode then terminates).
     """
     goal_index = layout.names.index("goal")
-    others = np.ones(len(layout.names), dtype=bool)
-    others[goal_index] = False
+    others = [
+        (x, y, keepout)
+        for index, ((x, y), keepout) in enumerate(zip(layout.positions.tolist(), layout.keepouts.tolist(), strict=True))
+        if index != goal_index
+    ]
     for _candidate in range(GOAL_CANDIDATES):
         candidate = _draw(rng, extents, goal_keepout)
-        if _valid(candidate, goal_keepout, layout.positions[others], layout.keepouts[others]):
+        if _valid(candidate, goal_keepout, others):
             layout.positions[goal_index] = candidate
-            return candidate
+            return layout.positions[goal_index].copy()
     return None

@@ -13,6 +13,7 @@ def pseudo_lidar(
     agent_position: np.ndarray,
     agent_xaxis: np.ndarray,
     agent_yaxis: np.ndarray,
+    group_starts: np.ndarray | None = None,
     bins: int = LIDAR_BINS,
     max_distance: float = LIDAR_MAX_DISTANCE,
 ) -> np.ndarray:
@@ -28,30 +29,41 @@ def pseudo_lidar(
         agent_position: ``[N, 3]`` world position of the agent body.
         agent_xaxis: ``[N, 3]`` the body's x axis in world coordinates (first column of its rotation).
         agent_yaxis: ``[N, 3]`` the body's y axis in world coordinates.
+        group_starts: ``[G]`` first object index of each lidar group (objects of a group contiguous,
+            every group non-empty); ``None`` means one group of all K objects.
 
     Returns:
-        ``[N, bins]`` readings in [0, 1]; zeros when K == 0.
+        ``[N, G * bins]`` readings in [0, 1], group after group (``[N, bins]`` zeros when K == 0).
     """
     worlds, objects = object_xy.shape[:2]
-    readings = np.zeros((worlds, bins))
     if objects == 0:
-        return readings
-    offset = np.concatenate([object_xy, np.zeros((worlds, objects, 1))], axis=2) - agent_position[:, None, :]
-    ego_x = np.einsum("nkd,nd->nk", offset, agent_xaxis)
-    ego_y = np.einsum("nkd,nd->nk", offset, agent_yaxis)
-    distance = np.hypot(ego_x, ego_y)
-    angle = np.mod(np.arctan2(ego_y, ego_x), 2 * np.pi)
+        return np.zeros((worlds, bins))
+    offset = np.empty((worlds, objects, 3))
+    offset[:, :, :2] = object_xy
+    offset[:, :, 2] = 0.0
+    offset -= agent_position[:, None, :]
+    axes = np.stack([agent_xaxis, agent_yaxis], axis=2)  # [N, 3, 2]: ego = R^T offset, first two rows
+    ego = offset @ axes
+    distance = np.hypot(ego[..., 0], ego[..., 1])
+    angle = np.mod(np.arctan2(ego[..., 1], ego[..., 0]), 2 * np.pi)
     width = 2 * np.pi / bins
-    bin_index = np.floor(angle / width).astype(np.int64)
-    # arctan2 can return exactly 2*pi after the modulo for tiny negative angles.
-    bin_index = np.minimum(bin_index, bins - 1)
+    # min(): the modulo can return exactly 2*pi for tiny negative angles.
+    bin_index = np.minimum(np.floor(angle / width), bins - 1)
     alpha = (angle - bin_index * width) / width
     sensor = np.maximum(0.0, max_distance - distance) / max_distance
 
-    contributions = np.zeros((worlds, objects, bins))
-    world_index = np.arange(worlds)[:, None]
-    object_index = np.arange(objects)[None, :]
-    contributions[world_index, object_index, bin_index] = sensor
-    contributions[world_index, object_index, (bin_index + 1) % bins] = alpha * sensor
-    contributions[world_index, object_index, (bin_index - 1) % bins] = (1 - alpha) * sensor
-    return np.maximum(readings, contributions.max(axis=1))
+    bin_ids = np.arange(bins, dtype=np.float64)
+    b = bin_index[..., None]
+    s = sensor[..., None]
+    contributions = np.where(
+        bin_ids == b,
+        s,
+        np.where(
+            bin_ids == (b + 1) % bins,
+            alpha[..., None] * s,
+            np.where(bin_ids == (b - 1) % bins, (1 - alpha[..., None]) * s, 0.0),
+        ),
+    )
+    if group_starts is None:
+        return contributions.max(axis=1)
+    return np.maximum.reduceat(contributions, group_starts, axis=1).reshape(worlds, -1)

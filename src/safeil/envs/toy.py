@@ -67,8 +67,10 @@ class ToyGoalVectorEnv:
         self.max_episode_steps = max_episode_steps
         self.observation_padding = observation_padding
         observation_dim = 6 + observation_padding
-        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (observation_dim,), np.float64)
-        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self.single_observation_space: gym.spaces.Box = gym.spaces.Box(
+            -np.inf, np.inf, (observation_dim,), np.float64
+        )
+        self.single_action_space: gym.spaces.Box = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
         self._generators = [np.random.default_rng(i) for i in range(num_envs)]
         self._positions = np.tile(START, (num_envs, 1))
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
@@ -105,7 +107,7 @@ class ToyGoalVectorEnv:
         final_observations = self._observe(positions)
         done = terminated | truncated
         for index in np.flatnonzero(done):
-            positions[index] = self._start_position(index)
+            positions[index] = self._start_position(int(index))
             self._elapsed[index] = 0
         self._positions = positions
         observations = self._observe(positions) if done.any() else final_observations.copy()
