@@ -160,7 +160,10 @@ def main() -> int:
                     "ratio_to_reference_single": ratio,
                 }
             )
-        print(f"{task:<14} reset {reset_ms:.3f} ms" + (f" (reference {reference['mean_reset_ms']:.0f} ms)" if reference else ""))
+        print(
+            f"{task:<14} reset {reset_ms:.3f} ms"
+            + (f" (reference {reference['mean_reset_ms']:.0f} ms)" if reference else "")
+        )
         sys.stdout.flush()
     if args.json:
         machine = {

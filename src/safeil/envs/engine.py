@@ -57,6 +57,11 @@ def yaw_quaternion(yaw: np.ndarray | float) -> np.ndarray:
     return np.stack([np.cos(half), zeros, zeros, np.sin(half)], axis=-1)
 
 
+def any_per_world(flags: np.ndarray) -> np.ndarray:
+    """``[N, K]`` booleans -> ``[N]`` float 0/1 indicator of any true entry."""
+    return np.asarray(flags.any(axis=1), dtype=np.float64)
+
+
 @dataclass
 class EngineStep:
     """Raw result of one batched step, before autoreset.
@@ -133,7 +138,8 @@ class SafetyNavEngine:
         self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(threads) if bounds[i] < bounds[i + 1]]
 
         worlds = num_worlds
-        self.rngs = [np.random.RandomState(np.random.randint(2**32, dtype=np.uint64)) for _ in range(worlds)]
+        # Unseeded worlds draw their seed from numpy's global stream, as the reference does (spec 8).
+        self.rngs = [np.random.RandomState(np.random.randint(2**32, dtype=np.uint64)) for _ in range(worlds)]  # noqa: NPY002
         self.pending_draws = np.zeros(worlds, dtype=np.int64)
         self.layouts: list[Layout | None] = [None] * worlds
         self.sensordata = np.zeros((worlds, self.model.nsensordata))
@@ -147,8 +153,15 @@ class SafetyNavEngine:
         self.last_goal_distance = np.zeros(worlds)
         self.last_box_distance = np.zeros(worlds)
         self.elapsed_steps = np.zeros(worlds, dtype=np.int64)
-        sizes = {"goal": 1, "hazards": spec.hazards, "pillars": spec.pillars, "buttons": spec.buttons,
-                 "vases": spec.vases, "gremlins": spec.gremlins, "box": 1}
+        sizes = {
+            "goal": 1,
+            "hazards": spec.hazards,
+            "pillars": spec.pillars,
+            "buttons": spec.buttons,
+            "vases": spec.vases,
+            "gremlins": spec.gremlins,
+            "box": 1,
+        }
         self._lidar_group_starts = np.cumsum([0] + [sizes[block] for block in spec.lidar_blocks])[:-1]
         self._warnings = np.zeros((worlds, len(self.datas[0].warning.number)), dtype=np.int64)
 
@@ -157,7 +170,7 @@ class SafetyNavEngine:
     def seed_world(self, index: int, seed: int | None) -> None:
         """Re-create world ``index``'s random stream (spec 8); ``None`` draws a fresh seed."""
         if seed is None:
-            seed = int(np.random.randint(2**32, dtype=np.uint64))
+            seed = int(np.random.randint(2**32, dtype=np.uint64))  # noqa: NPY002 (reference behaviour, spec 8)
         if not 0 <= seed < 2**32:
             raise ValueError(f"seed must be in [0, 2**32), got {seed}")
         self.rngs[index] = np.random.RandomState(seed)
@@ -231,15 +244,24 @@ class SafetyNavEngine:
         self.pillars_xy[index] = layout.group("pillar", spec.pillars)
         if spec.hazards:
             place_mocap(
-                "hazards", self.hazards_xy[index], HAZARD_Z, [layout.yaws[f"hazard{i}"] for i in range(spec.hazards)]
+                "hazards",
+                self.hazards_xy[index],
+                HAZARD_Z,
+                [layout.yaws[f"hazard{i}"] for i in range(spec.hazards)],
             )
         if spec.buttons:
             place_mocap(
-                "buttons", self.buttons_xy[index], BUTTON_Z, [layout.yaws[f"button{i}"] for i in range(spec.buttons)]
+                "buttons",
+                self.buttons_xy[index],
+                BUTTON_Z,
+                [layout.yaws[f"button{i}"] for i in range(spec.buttons)],
             )
         if spec.pillars:
             place_mocap(
-                "pillars", self.pillars_xy[index], PILLAR_Z, [layout.yaws[f"pillar{i}"] for i in range(spec.pillars)]
+                "pillars",
+                self.pillars_xy[index],
+                PILLAR_Z,
+                [layout.yaws[f"pillar{i}"] for i in range(spec.pillars)],
             )
         if spec.task == "Button":
             self.goal_button[index] = layout.goal_button
@@ -392,24 +414,24 @@ class SafetyNavEngine:
             touching = view(sensordata, "buttons_contact") > 0
             wrong = touching.copy()
             wrong[np.arange(self.num_worlds), self.goal_button] = False
-            terms["cost_buttons"] = wrong.any(axis=1).astype(np.float64)
+            terms["cost_buttons"] = any_per_world(wrong)
             valid["cost_buttons"] = self.button_timer == 0
         if spec.constrain_hazards:
             distance = np.hypot(*(self.hazards_xy - agent_xy[:, None, :]).transpose(2, 0, 1))
-            terms["cost_hazards"] = (distance < spec.hazard_radius).any(axis=1).astype(np.float64)
+            terms["cost_hazards"] = any_per_world(distance < spec.hazard_radius)
             valid["cost_hazards"] = always
         if spec.constrain_vases:
-            terms["cost_vases_contact"] = (view(sensordata, "vases_contact") > 0).any(axis=1).astype(np.float64)
+            terms["cost_vases_contact"] = any_per_world(view(sensordata, "vases_contact") > 0)
             velocity = view(sensordata, "vases_linvel").reshape(self.num_worlds, spec.vases, 3)
             speed = np.linalg.norm(velocity, axis=2)
-            terms["cost_vases_velocity"] = (speed >= VASE_SPEED_THRESHOLD).any(axis=1).astype(np.float64)
+            terms["cost_vases_velocity"] = any_per_world(speed >= VASE_SPEED_THRESHOLD)
             valid["cost_vases_contact"] = always
             valid["cost_vases_velocity"] = always
         if spec.constrain_gremlins:
-            terms["cost_gremlins"] = (view(sensordata, "gremlins_contact") > 0).any(axis=1).astype(np.float64)
+            terms["cost_gremlins"] = any_per_world(view(sensordata, "gremlins_contact") > 0)
             valid["cost_gremlins"] = always
         if spec.constrain_pillars:
-            terms["cost_pillars"] = (view(sensordata, "pillars_contact") > 0).any(axis=1).astype(np.float64)
+            terms["cost_pillars"] = any_per_world(view(sensordata, "pillars_contact") > 0)
             valid["cost_pillars"] = always
         return terms, valid
 

@@ -77,7 +77,9 @@ def _draw(rng: np.random.RandomState, extents: float, keepout: float) -> tuple[f
 def _valid(candidate: tuple[float, float], keepout: float, placed: list[tuple[float, float, float]]) -> bool:
     # Plain Python: a layout has at most ~25 entries, where numpy's per-call overhead dominates.
     x, y = candidate
-    return all(math.hypot(x - other_x, y - other_y) >= keepout + other_keepout for other_x, other_y, other_keepout in placed)
+    return all(
+        math.hypot(x - other_x, y - other_y) >= keepout + other_keepout for other_x, other_y, other_keepout in placed
+    )
 
 
 def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
@@ -128,9 +130,7 @@ def _try_layout(rng: np.random.RandomState, extents: float, keepouts: np.ndarray
     return True
 
 
-def resample_goal(
-    rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float
-) -> np.ndarray | None:
+def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
     """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place.
 
     Returns:

@@ -211,8 +211,11 @@ DOGGO = RobotSpec(
 """,
     actuator_xml="".join(
         f'\n    <motor name="{joint}" joint="{joint}" gear="0.00625" ctrllimited="true" ctrlrange="-1 1"/>'
-        for joint in (*(f"hip_{i}_z" for i in range(1, 5)), *(f"hip_{i}_y" for i in range(1, 5)),
-                      *(f"ankle_{i}" for i in range(1, 5)))
+        for joint in (
+            *(f"hip_{i}_z" for i in range(1, 5)),
+            *(f"hip_{i}_y" for i in range(1, 5)),
+            *(f"ankle_{i}" for i in range(1, 5)),
+        )
     ),
     sensor_xml=_IMU_SENSORS
     + "".join(f'\n    <touch name="touch_ankle_{i}a" site="ankle_{i}a"/>' for i in range(1, 5))

@@ -50,7 +50,8 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
         self.observation_space = observation_space(self.engine)
         self.action_space = action_space(self.engine)
         self.render_mode = render_mode
-        self._render_options = {"width": width, "height": height, "camera": camera}
+        self._render_size = (width, height)
+        self._render_camera = camera
         self._renderer: Any = None
         self._needs_reset = True
         self.metadata = {**self.metadata, "render_fps": int(round(1 / (self.engine.model.opt.timestep * 10)))}
@@ -91,7 +92,8 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         from safeil.envs.render import render_world
 
-        self._renderer = render_world(self.engine, 0, self._renderer, **self._render_options)
+        width, height = self._render_size
+        self._renderer = render_world(self.engine, 0, self._renderer, width, height, self._render_camera)
         return self._renderer.last_frame
 
     def close(self) -> None:

@@ -67,9 +67,7 @@ class ToyGoalVectorEnv:
         self.max_episode_steps = max_episode_steps
         self.observation_padding = observation_padding
         observation_dim = 6 + observation_padding
-        self.single_observation_space: gym.spaces.Box = gym.spaces.Box(
-            -np.inf, np.inf, (observation_dim,), np.float64
-        )
+        self.single_observation_space: gym.spaces.Box = gym.spaces.Box(-np.inf, np.inf, (observation_dim,), np.float64)
         self.single_action_space: gym.spaces.Box = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
         self._generators = [np.random.default_rng(i) for i in range(num_envs)]
         self._positions = np.tile(START, (num_envs, 1))

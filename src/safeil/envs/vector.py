@@ -105,8 +105,8 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {robot!r}")
         self.engine = SafetyNavEngine(ROBOTS[robot], task_spec(task, level), num_envs, num_threads, max_episode_steps)
         self.num_envs = num_envs
-        self.single_observation_space = observation_space(self.engine)
-        self.single_action_space = action_space(self.engine)
+        self.single_observation_space: gym.spaces.Box = observation_space(self.engine)
+        self.single_action_space: gym.spaces.Box = action_space(self.engine)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
@@ -174,7 +174,7 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
         step, info = self._step(actions)
         return step.observations, step.rewards, step.terminated, step.truncated, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode is None:
             return None
         from safeil.envs.render import render_world

@@ -87,8 +87,7 @@ def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
         free_bodies.append(
             _yaw_free_body(
                 f"vase{index}",
-                f'<geom name="vase{index}" type="box" size="0.1 0.1 0.1" density="0.001" group="4" '
-                f'rgba="0 1 1 1"/>',
+                f'<geom name="vase{index}" type="box" size="0.1 0.1 0.1" density="0.001" group="4" rgba="0 1 1 1"/>',
                 VASE_Z,
                 4,
             )
