@@ -32,10 +32,13 @@ class WorldRenderer:
                 "or use MUJOCO_GL=egl with a GPU driver."
             ) from error
         self.camera = camera
+        # Hazards, vases and gremlins live in geom groups 3-5, which MuJoCo hides by default.
+        self.scene_option = mujoco.MjvOption()
+        self.scene_option.geomgroup[:] = 1
         self.last_frame: np.ndarray | None = None
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
-        self.renderer.update_scene(data, camera=self.camera)
+        self.renderer.update_scene(data, camera=self.camera, scene_option=self.scene_option)
         self.last_frame = self.renderer.render()
         return self.last_frame
 

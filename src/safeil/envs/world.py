@@ -144,7 +144,7 @@ def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
             f"""
     <body name="hazard{index}" mocap="true" pos="0 0 {HAZARD_Z:g}">
       <geom name="hazard{index}" type="cylinder" size="{spec.hazard_radius:g} 0.01" contype="0"
-            conaffinity="0" group="3" rgba="0 0 1 0.25"/>
+            conaffinity="0" group="3" rgba="0 0 1 0.4"/>
     </body>"""
         )
     for index in range(spec.buttons):
