@@ -34,9 +34,7 @@ def test_mirror_descent_step_solves_eq5() -> None:
         # Eq. 5 with the KL Bregman distance, minimised numerically over the simplex.
         def eq5(pi: np.ndarray, state: int = state) -> float:
             pi = np.clip(pi, 1e-12, None)
-            return float(
-                -values[state] @ (pi - policy[state]) + np.sum(pi * np.log(pi / policy[state])) / step_size
-            )
+            return float(-values[state] @ (pi - policy[state]) + np.sum(pi * np.log(pi / policy[state])) / step_size)
 
         result = minimize(
             eq5,
@@ -139,8 +137,7 @@ def test_average_gap_shrinks_at_least_like_inverse_sqrt_t(
 ) -> None:
     problem, truth = gridworld
     gaps = [
-        np.mean(run_lgail(problem, LgailConfig(num_iterations=T, inner_steps=16)).marginal_values)
-        - truth.value
+        np.mean(run_lgail(problem, LgailConfig(num_iterations=T, inner_steps=16)).marginal_values) - truth.value
         for T in (64, 256)
     ]
     assert gaps[1] / gaps[0] <= (256 / 64) ** -0.5

@@ -65,9 +65,7 @@ def test_visitation_is_normalised_and_satisfies_flow_constraints() -> None:
     np.testing.assert_allclose(matrix @ visitation.reshape(-1), rhs, atol=1e-12)
     # V(pi, r) = zeta . v = <nu, r> / (1 - gamma) (appendix A.1).
     state_values = evaluate_policy(cmdp, policy, cmdp.reward).state_values
-    assert expected_return(cmdp, policy, cmdp.reward) == pytest.approx(
-        cmdp.initial_distribution @ state_values
-    )
+    assert expected_return(cmdp, policy, cmdp.reward) == pytest.approx(cmdp.initial_distribution @ state_values)
     np.testing.assert_allclose(policy_from_visitation(visitation), policy, atol=1e-12)
 
 

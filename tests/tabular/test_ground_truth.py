@@ -85,9 +85,7 @@ def test_scaling_the_regulariser_scales_g_star() -> None:
     # g is homogeneous: psi -> s psi (with wide bounds) gives g -> g / s and the same theta*.
     problem = tiny_problem()
     scaled = replace(problem, regulariser=QuadraticRegulariser(0.1, 0.05))
-    assert solve_ground_truth(scaled).value == pytest.approx(
-        solve_ground_truth(problem).value / 0.1, rel=1e-7
-    )
+    assert solve_ground_truth(scaled).value == pytest.approx(solve_ground_truth(problem).value / 0.1, rel=1e-7)
 
 
 def test_frank_wolfe_certificate_detects_a_suboptimal_policy() -> None:

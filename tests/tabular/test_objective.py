@@ -40,9 +40,7 @@ def make_problem(seed: int, tabular: bool = False, with_multiplier: bool = True)
     )
 
 
-def unnormalised_objective(
-    problem: ImitationProblem, theta: np.ndarray, alpha: np.ndarray, lam: float
-) -> float:
+def unnormalised_objective(problem: ImitationProblem, theta: np.ndarray, alpha: np.ndarray, lam: float) -> float:
     """F evaluated with an arbitrary (not row-normalised) theta, by direct linear solves."""
     cmdp: FiniteCMDP = problem.cmdp
     kernel = np.einsum("sa,sat->st", theta, cmdp.transitions)
@@ -54,10 +52,7 @@ def unnormalised_objective(
 
     expert = float(np.sum(problem.expert_visitation * reward)) / (1 - cmdp.discount)
     return (
-        expert
-        - value(reward)
-        + lam * (value(cmdp.cost) - problem.cost_limit)
-        - problem.regulariser.value(alpha, lam)
+        expert - value(reward) + lam * (value(cmdp.cost) - problem.cost_limit) - problem.regulariser.value(alpha, lam)
     )
 
 
@@ -71,18 +66,15 @@ def test_lemma1_adversary_gradient_matches_finite_differences(seed: int) -> None
     step = 1e-6
     numeric = np.array(
         [
-            (
-                objective(problem, policy, alpha + step * e, lam)
-                - objective(problem, policy, alpha - step * e, lam)
-            )
+            (objective(problem, policy, alpha + step * e, lam) - objective(problem, policy, alpha - step * e, lam))
             / (2 * step)
             for e in np.eye(FEATURES)
         ]
     )
     np.testing.assert_allclose(gradient.alpha, numeric, rtol=1e-6, atol=1e-7)
-    numeric_lam = (
-        objective(problem, policy, alpha, lam + step) - objective(problem, policy, alpha, lam - step)
-    ) / (2 * step)
+    numeric_lam = (objective(problem, policy, alpha, lam + step) - objective(problem, policy, alpha, lam - step)) / (
+        2 * step
+    )
     assert gradient.multiplier == pytest.approx(numeric_lam, rel=1e-6, abs=1e-7)
 
 
@@ -116,9 +108,7 @@ def test_sampled_gradient_is_unbiased() -> None:
     alpha_draws = np.array([draw.alpha for draw in draws])
     lam_draws = np.array([draw.multiplier for draw in draws])
     # Five standard errors of the mean: fails if the estimate is biased by more than that.
-    np.testing.assert_array_less(
-        np.abs(alpha_draws.mean(0) - exact.alpha), 5 * alpha_draws.std(0) / np.sqrt(20000)
-    )
+    np.testing.assert_array_less(np.abs(alpha_draws.mean(0) - exact.alpha), 5 * alpha_draws.std(0) / np.sqrt(20000))
     assert abs(lam_draws.mean() - exact.multiplier) < 5 * lam_draws.std() / np.sqrt(20000)
     assert alpha_draws.std(0).min() > 0  # the estimate really is noisy
 
@@ -164,9 +154,7 @@ def test_gail_has_no_multiplier() -> None:
     policy = np.full((STATES, ACTIONS), 1 / ACTIONS)
     assert marginal_maximum(problem, policy).multiplier == 0.0
     assert (
-        adversary_gradient(
-            problem, state_action_visitation(problem.cmdp, policy), np.zeros(FEATURES), 0.0
-        ).multiplier
+        adversary_gradient(problem, state_action_visitation(problem.cmdp, policy), np.zeros(FEATURES), 0.0).multiplier
         == 0.0
     )
 

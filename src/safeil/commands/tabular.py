@@ -33,9 +33,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--output-dir", type=Path, default=Path("runs/tabular"), help="folder for figure, table and record"
     )
-    parser.add_argument(
-        "--figure", type=Path, default=None, help="figure path (default: OUTPUT_DIR/tabular_gap.png)"
-    )
+    parser.add_argument("--figure", type=Path, default=None, help="figure path (default: OUTPUT_DIR/tabular_gap.png)")
     parser.add_argument(
         "--horizons",
         type=int,
@@ -74,12 +72,8 @@ def register(subparsers: Any) -> None:
         default=defaults.samples_per_step,
         help="expert and policy pairs per Adam step in sampled mode",
     )
-    parser.add_argument(
-        "--num-seeds", type=int, default=defaults.num_seeds, help="seeds averaged in sampled mode"
-    )
-    parser.add_argument(
-        "--cost-limit", type=float, default=defaults.cost_limit, help="prescribed cost limit d0"
-    )
+    parser.add_argument("--num-seeds", type=int, default=defaults.num_seeds, help="seeds averaged in sampled mode")
+    parser.add_argument("--cost-limit", type=float, default=defaults.cost_limit, help="prescribed cost limit d0")
     parser.add_argument("--discount", type=float, default=defaults.discount, help="discount gamma")
     parser.add_argument(
         "--alpha-weight", type=float, default=defaults.alpha_weight, help="regulariser curvature in alpha"
@@ -89,9 +83,7 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--lambda-max", type=float, default=defaults.lambda_max, help="upper bound of lambda")
     parser.add_argument("--alpha-bound", type=float, default=defaults.alpha_bound, help="box bound of alpha")
-    parser.add_argument(
-        "--adam-step", type=float, default=defaults.adam_step, help="Adam b in b_k = b/sqrt(K)"
-    )
+    parser.add_argument("--adam-step", type=float, default=defaults.adam_step, help="Adam b in b_k = b/sqrt(K)")
     parser.set_defaults(handler=run)
 
 
@@ -115,9 +107,7 @@ def run(args: argparse.Namespace) -> int:
         adam_step=args.adam_step,
     )
     console = Console()
-    console.print(
-        "study config: " + ", ".join(f"{item.name}={getattr(config, item.name)}" for item in fields(config))
-    )
+    console.print("study config: " + ", ".join(f"{item.name}={getattr(config, item.name)}" for item in fields(config)))
     start = time.perf_counter()
     with Progress(
         TextColumn("[bold]tabular study"),
@@ -140,7 +130,5 @@ def run(args: argparse.Namespace) -> int:
     (output_dir / "tabular_table.md").write_text(table)
     write_record(result, output_dir / "tabular_record.json")
     console.print(table)
-    console.print(
-        f"wrote {figure_path}, {output_dir / 'tabular_table.md'}, {output_dir / 'tabular_record.json'}"
-    )
+    console.print(f"wrote {figure_path}, {output_dir / 'tabular_table.md'}, {output_dir / 'tabular_record.json'}")
     return 0

@@ -157,17 +157,13 @@ def adam_step(
         (alpha-tilde_{k+1}, m_k, v_k).
     """
     descent_gradient = -ascent_direction
-    second_moment = (
-        second_moment_decay * state.second_moment + (1.0 - second_moment_decay) * descent_gradient**2
-    )
+    second_moment = second_moment_decay * state.second_moment + (1.0 - second_moment_decay) * descent_gradient**2
     first_moment = momentum * state.first_moment + (1.0 - momentum) * descent_gradient
     parameters = state.parameters - step * first_moment / np.sqrt(second_moment)
     return AdamState(np.clip(parameters, lower, upper), first_moment, second_moment)
 
 
-def mirror_descent_step(
-    policy: np.ndarray, lagrangian_action_values: np.ndarray, step_size: float
-) -> np.ndarray:
+def mirror_descent_step(policy: np.ndarray, lagrangian_action_values: np.ndarray, step_size: float) -> np.ndarray:
     """Closed form of Eq. 5 with the KL Bregman distance.
 
     ``argmin_pi <-Q_r + lambda Q_c, pi - pi_t> + KL(pi || pi_t) / eta`` per state is

@@ -171,9 +171,7 @@ class MarginalMaximum:
 
 def objective(problem: ImitationProblem, policy: np.ndarray, alpha: np.ndarray, multiplier: float) -> float:
     """F(theta, alpha, lambda) of Eq. 4 for ``policy`` = pi_theta ``[S, A]``."""
-    return objective_from_visitation(
-        problem, state_action_visitation(problem.cmdp, policy), alpha, multiplier
-    )
+    return objective_from_visitation(problem, state_action_visitation(problem.cmdp, policy), alpha, multiplier)
 
 
 def objective_from_visitation(
@@ -196,9 +194,7 @@ def adversary_gradient(
     dF/dalpha_i = sum_{s,a} (nu_E - nu_pi)(s, a) phi_i(s, a) / (1 - gamma) - dpsi/dalpha_i and
     dF/dlambda = J_C(pi) - d0 - dpsi/dlambda, with J_C(pi) = <nu_pi, c> / (1 - gamma).
     """
-    return _adversary_gradient_from_visitations(
-        problem, problem.expert_visitation, visitation, alpha, multiplier
-    )
+    return _adversary_gradient_from_visitations(problem, problem.expert_visitation, visitation, alpha, multiplier)
 
 
 def sampled_adversary_gradient(
@@ -223,14 +219,10 @@ def sampled_adversary_gradient(
     policy_counts = rng.multinomial(num_samples, _as_probabilities(visitation))
     expert_empirical = expert_counts.reshape(shape) / num_samples
     policy_empirical = policy_counts.reshape(shape) / num_samples
-    return _adversary_gradient_from_visitations(
-        problem, expert_empirical, policy_empirical, alpha, multiplier
-    )
+    return _adversary_gradient_from_visitations(problem, expert_empirical, policy_empirical, alpha, multiplier)
 
 
-def policy_gradient(
-    problem: ImitationProblem, policy: np.ndarray, alpha: np.ndarray, multiplier: float
-) -> np.ndarray:
+def policy_gradient(problem: ImitationProblem, policy: np.ndarray, alpha: np.ndarray, multiplier: float) -> np.ndarray:
     """grad_theta F of Lemma 1 for the direct parameterisation; shape ``[S, A]``.
 
     dF/dtheta_{s,a} = d_pi(s) (-Q_{r_alpha}(s, a) + lambda Q_c(s, a)) / (1 - gamma).
@@ -258,9 +250,7 @@ def marginal_maximum_from_visitation(problem: ImitationProblem, visitation: np.n
     multiplier, multiplier_value = 0.0, 0.0
     if problem.with_multiplier:
         violation = scale * float(np.sum(visitation * cmdp.cost)) - problem.cost_limit
-        best, value = _box_quadratic_maximum(
-            np.array([violation]), regulariser.lambda_weight, 0.0, problem.lambda_max
-        )
+        best, value = _box_quadratic_maximum(np.array([violation]), regulariser.lambda_weight, 0.0, problem.lambda_max)
         multiplier, multiplier_value = float(best[0]), value
     return MarginalMaximum(value=alpha_value + multiplier_value, alpha=alpha, multiplier=multiplier)
 
@@ -273,9 +263,7 @@ def marginal_maximum_visitation_gradient(problem: ImitationProblem, visitation: 
     return scale * (-problem.discriminator.reward(maximum.alpha) + maximum.multiplier * cmdp.cost)
 
 
-def _box_quadratic_maximum(
-    linear: np.ndarray, weight: float, lower: float, upper: float
-) -> tuple[np.ndarray, float]:
+def _box_quadratic_maximum(linear: np.ndarray, weight: float, lower: float, upper: float) -> tuple[np.ndarray, float]:
     """argmax and max of sum_i (linear_i y_i - weight / 2 y_i^2) over y in [lower, upper]^n."""
     best = np.clip(linear / weight, lower, upper)
     return best, float(np.sum(linear * best - 0.5 * weight * best**2))

@@ -152,9 +152,7 @@ def build_problem(config: StudyConfig, with_multiplier: bool = True) -> Imitatio
         cmdp=cmdp,
         expert_policy=instance.expert_policy,
         cost_limit=instance.cost_limit,
-        discriminator=LinearDiscriminator(
-            tabular_features(cmdp.num_states, cmdp.num_actions), config.alpha_bound
-        ),
+        discriminator=LinearDiscriminator(tabular_features(cmdp.num_states, cmdp.num_actions), config.alpha_bound),
         regulariser=QuadraticRegulariser(config.alpha_weight, config.lambda_weight),
         lambda_max=config.lambda_max,
         with_multiplier=with_multiplier,
@@ -266,22 +264,16 @@ def run_study(config: StudyConfig, on_run_done: Callable[[str], None] | None = N
         ground_truth_certificate=ground_truth.certified_gap,
         ground_truth_cost=ground_truth.cost,
         ground_truth_multiplier=ground_truth.multiplier,
-        expert_cost=float(
-            np.sum(problem.expert_visitation * problem.cmdp.cost) / (1 - problem.cmdp.discount)
-        ),
+        expert_cost=float(np.sum(problem.expert_visitation * problem.cmdp.cost) / (1 - problem.cmdp.discount)),
         horizon_gaps=horizon_gaps,
-        horizon_fits={
-            mode: fit_power_law(horizon_array, np.asarray(gaps)) for mode, gaps in horizon_gaps.items()
-        },
+        horizon_fits={mode: fit_power_law(horizon_array, np.asarray(gaps)) for mode, gaps in horizon_gaps.items()},
         inner_step_gaps=inner_step_gaps,
         inner_step_errors=inner_step_errors,
         inner_step_gap_fits={
-            mode: fit_power_law_with_floor(inner_step_array, np.asarray(gaps))
-            for mode, gaps in inner_step_gaps.items()
+            mode: fit_power_law_with_floor(inner_step_array, np.asarray(gaps)) for mode, gaps in inner_step_gaps.items()
         },
         inner_step_error_fits={
-            mode: fit_power_law(inner_step_array, np.asarray(errors))
-            for mode, errors in inner_step_errors.items()
+            mode: fit_power_law(inner_step_array, np.asarray(errors)) for mode, errors in inner_step_errors.items()
         },
         lgail_costs=lgail_history.costs.tolist(),
         gail_costs=gail_history.costs.tolist(),
@@ -303,8 +295,7 @@ def format_table(result: StudyResult) -> str:
     ]
     for index, horizon in enumerate(config.horizons):
         lines.append(
-            f"| {horizon} | {result.horizon_gaps['exact'][index]:.4g} | "
-            f"{result.horizon_gaps['sampled'][index]:.4g} |"
+            f"| {horizon} | {result.horizon_gaps['exact'][index]:.4g} | {result.horizon_gaps['sampled'][index]:.4g} |"
         )
     lines.append(
         "| slope | "
@@ -338,8 +329,7 @@ def format_table(result: StudyResult) -> str:
     )
     lines += [
         "",
-        f"| T = {config.safety_horizon}, exact, K = {config.inner_steps_for_horizons} | J_C(pi_T) | "
-        "J_C(pi_T) - d0 |",
+        f"| T = {config.safety_horizon}, exact, K = {config.inner_steps_for_horizons} | J_C(pi_T) | J_C(pi_T) - d0 |",
         "| --- | ---: | ---: |",
         f"| LGAIL | {result.lgail_costs[-1]:.4f} | {result.lgail_costs[-1] - config.cost_limit:+.4f} |",
         f"| GAIL | {result.gail_costs[-1]:.4f} | {result.gail_costs[-1] - config.cost_limit:+.4f} |",
