@@ -79,29 +79,34 @@ def solve_cpo_dual(q: float, r: float, s: float, c: float, max_kl: float, b_norm
     if case == 0:
         return CPOSolution(case=0, lambda_star=0.0, nu_star=float(np.sqrt(2 * max_kl / (s + EPSILON))))
 
-    # Cases 1 and 2: lambda* = argmax over two branches of the dual (Achiam et al., 2017, Eq. 10.2),
-    # each projected onto the interval where its branch of nu*(lambda) = (lambda c - r) / s applies.
-    ratio = r / c if c != 0 else np.inf
+    # Cases 1 and 2. For fixed lambda the dual is maximised by nu*(lambda) = max(0, (lambda c + r) / s);
+    # substituting it gives two branches (Achiam et al., 2017, Appendix 10.2, written here for
+    # g = +grad of the reward surrogate, so r enters with the opposite sign to the code of Safety
+    # Starter Agents, whose g is the gradient of the loss):
+    #   nu > 0 (lambda c > -r):  f_a(lambda) = -(A / lambda + B lambda) / 2 + r c / s
+    #   nu = 0 (lambda c <= -r): f_b(lambda) = -(q / lambda + 2 delta lambda) / 2
+    # Each branch is maximised on its own interval of lambda and the better one is kept.
+    boundary = -r / c if c != 0 else np.inf
     if c < 0:
-        interval_a, interval_b = (0.0, ratio), (ratio, np.inf)
+        interval_a, interval_b = (0.0, boundary), (boundary, np.inf)
     else:
-        interval_a, interval_b = (ratio, np.inf), (0.0, ratio)
+        interval_a, interval_b = (boundary, np.inf), (0.0, boundary)
 
     def project(value: float, interval: tuple[float, float]) -> float:
         low, high = interval
-        return float(max(low, min(high, value)))
+        return float(max(0.0, low, min(high, value)))
 
     lambda_a = project(float(np.sqrt(max(a_term, 0.0) / b_term)) if b_term > 0 else np.inf, interval_a)
     lambda_b = project(float(np.sqrt(q / (2 * max_kl))), interval_b)
 
     def dual_a(lam: float) -> float:
-        return -0.5 * (a_term / (lam + EPSILON) + b_term * lam) - r * c / (s + EPSILON)
+        return -0.5 * (a_term / (lam + EPSILON) + b_term * lam) + r * c / (s + EPSILON)
 
     def dual_b(lam: float) -> float:
         return -0.5 * (q / (lam + EPSILON) + 2 * max_kl * lam)
 
     lambda_star = lambda_a if dual_a(lambda_a) >= dual_b(lambda_b) else lambda_b
-    nu_star = max(0.0, lambda_star * c - r) / (s + EPSILON)
+    nu_star = max(0.0, lambda_star * c + r) / (s + EPSILON)
     return CPOSolution(case=case, lambda_star=float(lambda_star), nu_star=float(nu_star))
 
 
@@ -134,9 +139,8 @@ class CPOStep:
         config = self.config.trust_region
         parameters = list(policy.parameters())
         observations, actions = batch.observations, batch.actions
-        with torch.no_grad():
-            old_mean, old_log_std = policy(observations)
-            old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
+        old_mean, old_log_std = policy.frozen(observations)
+        old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
 
         mean, log_std = policy(observations)
         log_prob = gaussian_log_prob(mean, log_std, actions)
@@ -144,7 +148,7 @@ class CPOStep:
         cost_surrogate = surrogate_objective(log_prob, old_log_prob, batch.cost_advantages)
         g = flat_gradient(reward_surrogate, parameters, retain_graph=True)
         b = flat_gradient(cost_surrogate, parameters)
-        reward_before, cost_before = float(reward_surrogate), float(cost_surrogate)
+        reward_before, cost_before = float(reward_surrogate.detach()), float(cost_surrogate.detach())
 
         subsample = fisher_subsample(observations.shape[0], config.fisher_fraction, rng)
         fisher_product = fisher_vector_product_function(policy, observations[subsample], config.damping)

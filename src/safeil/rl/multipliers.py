@@ -6,6 +6,7 @@ as arguments, and return the new lambda >= 0 that the policy step uses (through 
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -57,9 +58,7 @@ class GradientMultiplierConfig:
         if self.optimizer not in ("adam", "sgd"):
             raise ValueError(f"optimizer must be 'adam' or 'sgd', got {self.optimizer!r}")
         if not self.upper_bound >= self.initial_value:
-            raise ValueError(
-                f"upper_bound must be >= initial_value ({self.initial_value}), got {self.upper_bound}"
-            )
+            raise ValueError(f"upper_bound must be >= initial_value ({self.initial_value}), got {self.upper_bound}")
 
 
 class GradientMultiplier:
@@ -95,7 +94,8 @@ class GradientMultiplier:
         return self.value
 
     def state_dict(self) -> dict[str, Any]:
-        return {"value": self.parameter.detach().clone(), "optimizer": self.optimizer.state_dict()}
+        # A deep copy: torch's optimiser state dict shares its moment tensors with the live optimiser.
+        return {"value": self.parameter.detach().clone(), "optimizer": copy.deepcopy(self.optimizer.state_dict())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         with torch.no_grad():
@@ -138,9 +138,7 @@ class PIDMultiplierConfig:
         if not (np.isfinite(self.initial_value) and self.initial_value >= 0):
             raise ValueError(f"initial_value must be finite and >= 0, got {self.initial_value}")
         if not self.upper_bound >= self.initial_value:
-            raise ValueError(
-                f"upper_bound must be >= initial_value ({self.initial_value}), got {self.upper_bound}"
-            )
+            raise ValueError(f"upper_bound must be >= initial_value ({self.initial_value}), got {self.upper_bound}")
 
 
 class PIDMultiplier:
@@ -176,9 +174,7 @@ class PIDMultiplier:
         self.smoothed_cost = alpha_d * self.smoothed_cost + (1 - alpha_d) * float(mean_episode_cost)
         derivative = max(0.0, self.smoothed_cost - self.cost_history[0])
         output = (
-            config.proportional_gain * self.smoothed_violation
-            + self.integral
-            + config.derivative_gain * derivative
+            config.proportional_gain * self.smoothed_violation + self.integral + config.derivative_gain * derivative
         )
         self.cost_history.append(self.smoothed_cost)
         self._value = float(min(max(0.0, output), config.upper_bound))

@@ -75,6 +75,16 @@ class GaussianPolicy(nn.Module):
         mean, log_std = self(observations)
         return torch.distributions.Normal(mean, log_std.exp().expand_as(mean))
 
+    def frozen(self, observations: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Detached copies of ``(mean, log_std)``: the "old" policy of a trust-region or PPO step.
+
+        ``log_std`` is a parameter, so ``torch.no_grad()`` alone would hand back the live tensor,
+        which the step then changes in place; the copy keeps pi_old fixed.
+        """
+        with torch.no_grad():
+            mean, log_std = self(observations)
+            return mean.clone(), log_std.clone()
+
     def log_prob(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """Log-density ``[B]`` of ``actions [B, A]``, summed over action dimensions."""
         mean, log_std = self(observations)

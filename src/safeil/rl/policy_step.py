@@ -41,9 +41,7 @@ class PolicyBatch:
 class PolicyStep(Protocol):
     """Improve ``policy`` in place on one epoch's :class:`PolicyBatch`; return scalar metrics."""
 
-    def update(
-        self, policy: GaussianPolicy, batch: PolicyBatch, rng: np.random.Generator
-    ) -> dict[str, float]: ...
+    def update(self, policy: GaussianPolicy, batch: PolicyBatch, rng: np.random.Generator) -> dict[str, float]: ...
 
     def state_dict(self) -> dict[str, Any]: ...
 

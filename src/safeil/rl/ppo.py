@@ -87,9 +87,8 @@ class PPOClipStep:
         config = self.config
         observations, actions, advantages = batch.observations, batch.actions, batch.advantages
         batch_size = observations.shape[0]
-        with torch.no_grad():
-            old_mean, old_log_std = policy(observations)
-            old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
+        old_mean, old_log_std = policy.frozen(observations)
+        old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
         kl = 0.0
         clip_fractions: list[float] = []
         passes = 0

@@ -10,7 +10,7 @@ whose surrogate does not decrease. If no fraction passes, the policy is left unc
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,7 +36,7 @@ def set_flat_parameters(parameters: Iterable[torch.Tensor], flat: torch.Tensor) 
             offset += size
 
 
-def flat_gradient(output: torch.Tensor, parameters: list[torch.Tensor], **kwargs: Any) -> torch.Tensor:
+def flat_gradient(output: torch.Tensor, parameters: Sequence[torch.Tensor], **kwargs: Any) -> torch.Tensor:
     """d output / d parameters as one vector."""
     gradients = torch.autograd.grad(output, parameters, **kwargs)
     return torch.cat([gradient.reshape(-1) for gradient in gradients])
@@ -81,8 +81,7 @@ def fisher_vector_product_function(
     for every product, so each CG iteration costs one backward pass.
     """
     parameters = list(policy.parameters())
-    with torch.no_grad():
-        old_mean, old_log_std = policy(observations)
+    old_mean, old_log_std = policy.frozen(observations)
     mean, log_std = policy(observations)
     kl = gaussian_kl(old_mean, old_log_std, mean, log_std).mean()
     kl_gradient = flat_gradient(kl, parameters, create_graph=True)
@@ -118,7 +117,7 @@ class LineSearchResult:
 
 
 def backtracking_line_search(
-    parameters: list[torch.Tensor],
+    parameters: Sequence[torch.Tensor],
     old_parameters: torch.Tensor,
     full_step: torch.Tensor,
     evaluate: Callable[[], dict[str, float]],
@@ -147,8 +146,8 @@ class TRPOConfig:
 
     max_kl: float = 0.01
     """Trust-region radius delta on the mean KL(pi_old || pi_new) (paper Table 5: 0.01)."""
-    conjugate_gradient_iterations: int = 15
-    """CG iterations for F^{-1} g (OmniSafe 15, Baselines 10)."""
+    conjugate_gradient_iterations: int = 10
+    """CG iterations for F^{-1} g (Baselines and Safety Starter Agents: 10; OmniSafe: 15)."""
     damping: float = 0.1
     """Added to the Fisher matrix, F + damping I, for a well-conditioned CG (OmniSafe, Safety
     Starter Agents: 0.1)."""
@@ -165,9 +164,7 @@ class TRPOConfig:
         if not (np.isfinite(self.max_kl) and self.max_kl > 0):
             raise ValueError(f"max_kl must be finite and > 0, got {self.max_kl}")
         if self.conjugate_gradient_iterations < 1:
-            raise ValueError(
-                f"conjugate_gradient_iterations must be >= 1, got {self.conjugate_gradient_iterations}"
-            )
+            raise ValueError(f"conjugate_gradient_iterations must be >= 1, got {self.conjugate_gradient_iterations}")
         if not (np.isfinite(self.damping) and self.damping >= 0):
             raise ValueError(f"damping must be finite and >= 0, got {self.damping}")
         if not 0 < self.fisher_fraction <= 1:
@@ -180,9 +177,7 @@ class TRPOConfig:
             raise ValueError(f"entropy_coefficient must be finite and >= 0, got {self.entropy_coefficient}")
 
 
-def surrogate_objective(
-    log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor
-) -> torch.Tensor:
+def surrogate_objective(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor) -> torch.Tensor:
     """Importance-sampled surrogate ``mean(pi / pi_old * A)`` (Schulman et al., 2015, Eq. 14)."""
     return (torch.exp(log_prob - old_log_prob) * advantages).mean()
 
@@ -200,9 +195,8 @@ class TRPOStep:
         config = self.config
         parameters = list(policy.parameters())
         observations, actions, advantages = batch.observations, batch.actions, batch.advantages
-        with torch.no_grad():
-            old_mean, old_log_std = policy(observations)
-            old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
+        old_mean, old_log_std = policy.frozen(observations)
+        old_log_prob = gaussian_log_prob(old_mean, old_log_std, actions)
 
         def objective(mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
             log_prob = gaussian_log_prob(mean, log_std, actions)
@@ -213,7 +207,7 @@ class TRPOStep:
         mean, log_std = policy(observations)
         objective_before = objective(mean, log_std)
         gradient = flat_gradient(objective_before, parameters)
-        objective_before_value = float(objective_before)
+        objective_before_value = float(objective_before.detach())
 
         subsample = fisher_subsample(observations.shape[0], config.fisher_fraction, rng)
         fisher_product = fisher_vector_product_function(policy, observations[subsample], config.damping)
