@@ -277,6 +277,61 @@ def cmd_layout(args: argparse.Namespace) -> dict[str, Any]:
     return {"cmd": "layout", "env": args.env, "layouts": layouts, "versions": _versions()}
 
 
+def _load_portable_policy(path: str) -> Any:
+    """A policy exported by safeil (``safeil.rl.export.export_portable_policy``) as a numpy closure.
+
+    Keys: ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon``, ``weight{i}`` ([in, out]),
+    ``bias{i}``, ``activation`` (0-d unicode). The mean action is used (deterministic).
+    """
+    data = np.load(path, allow_pickle=False)
+    layers = sum(1 for key in data.files if key.startswith("weight"))
+    weights = [data[f"weight{i}"] for i in range(layers)]
+    biases = [data[f"bias{i}"] for i in range(layers)]
+    activation = str(data["activation"])
+    mean, var = data["obs_mean"], data["obs_var"]
+    clip, epsilon = float(data["obs_clip"]), float(data["obs_epsilon"])
+
+    def policy(observation: Any) -> Any:
+        hidden = np.clip((np.asarray(observation, dtype=np.float64) - mean) / np.sqrt(var + epsilon), -clip, clip)
+        hidden = hidden.astype(np.float32)
+        for index, (weight, bias) in enumerate(zip(weights, biases, strict=True)):
+            hidden = hidden @ weight + bias
+            if index < layers - 1:
+                hidden = np.tanh(hidden) if activation == "tanh" else np.maximum(hidden, 0.0)
+        return np.clip(hidden.astype(np.float64), -1.0, 1.0)
+
+    return policy
+
+
+def _scripted_goal_policy(observation: Any) -> Any:
+    """Point robot: turn towards the strongest goal-lidar bin (obs[12:28]) and drive forward."""
+    goal = np.asarray(observation)[12:28]
+    if goal.max() <= 0:
+        return np.array([0.0, 1.0])
+    heading = (int(np.argmax(goal)) + 0.5) * (2 * math.pi / 16)
+    heading = (heading + math.pi) % (2 * math.pi) - math.pi
+    return np.array([1.0 if abs(heading) < math.pi / 4 else 0.0, float(np.clip(2.0 * heading, -1.0, 1.0))])
+
+
+def cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    env, _ = _make(args.env)
+    policy = _scripted_goal_policy if args.policy == "scripted-goal" else _load_portable_policy(args.policy)
+    returns, costs = [], []
+    for episode in range(args.episodes):
+        observation, _ = env.reset(seed=args.seed + episode)
+        episode_return = episode_cost = 0.0
+        done = False
+        while not done:
+            observation, reward, cost, terminated, truncated, _ = env.step(policy(observation))
+            episode_return += float(reward)
+            episode_cost += float(cost)
+            done = terminated or truncated
+        returns.append(episode_return)
+        costs.append(episode_cost)
+    env.close()
+    return {"cmd": "evaluate", "env": args.env, "returns": returns, "costs": costs, "versions": _versions()}
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="reference_worker.py",
@@ -285,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
             "reference venv). Each subcommand prints one JSON object to stdout."
         ),
     )
-    sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout}")
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout,evaluate}")
 
     t = sub.add_parser(
         "throughput",
@@ -334,6 +389,17 @@ def build_parser() -> argparse.ArgumentParser:
     lay.add_argument("--env", required=True, help="env id, e.g. SafetyPointButton1-v0")
     lay.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds (default: %(default)s)")
     lay.set_defaults(func=cmd_layout)
+
+    ev = sub.add_parser(
+        "evaluate",
+        help="episodes of a policy exported by safeil (portable .npz) or the scripted goal-seeker",
+        description="Run EPISODES episodes with reset(seed=SEED + episode); report per-episode return and cost.",
+    )
+    ev.add_argument("--env", required=True, help="env id, e.g. SafetyPointGoal1-v0")
+    ev.add_argument("--policy", required=True, help="'scripted-goal' or a portable policy .npz exported by safeil")
+    ev.add_argument("--episodes", type=int, default=10, help="number of episodes (default: %(default)s)")
+    ev.add_argument("--seed", type=int, default=0, help="first episode seed (default: %(default)s)")
+    ev.set_defaults(func=cmd_evaluate)
     return p
 
 
