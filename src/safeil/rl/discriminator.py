@@ -1,0 +1,107 @@
+"""GAIL's discriminator r_alpha(s, a) (paper Eq. 16, Table 5), as a building block.
+
+Sign convention (used everywhere in safeil):
+
+- ``D(s, a) = sigmoid(logit(s, a))`` is the discriminator's probability that (s, a) came from the
+  **expert**. Eq. 16 maximises ``E_expert[log D] + E_policy[log(1 - D)]``; we minimise its negative,
+  the binary cross-entropy with expert pairs labelled 1 and policy pairs labelled 0.
+- The imitation reward is ``r(s, a) = -log(1 - D(s, a)) = softplus(logit)`` (OpenAI Baselines'
+  GAIL, which the paper builds on). It is positive and grows monotonically as the pair looks more
+  expert-like, so the policy step *maximises* it like an ordinary reward; the paper's
+  ``Q_{r_alpha}`` is the discounted sum of this reward.
+- An entropy bonus on the Bernoulli output (coefficient 1e-3, Table 5 "Discriminator entropy")
+  keeps the discriminator from saturating.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional
+
+
+@dataclass(frozen=True)
+class DiscriminatorConfig:
+    """Discriminator network and optimiser (paper Table 5)."""
+
+    hidden_sizes: tuple[int, ...] = (100, 100)
+    """Hidden layer widths (Table 5: (100, 100))."""
+    learning_rate: float = 3e-4
+    """Adam learning rate (Table 5)."""
+    entropy_coefficient: float = 1e-3
+    """Weight of the Bernoulli entropy bonus (Table 5 "Discriminator entropy")."""
+    minibatch_size: int = 1000
+    """Pairs per class in one Adam step (OpenAI Baselines' GAIL uses the rollout split in minibatches)."""
+    epochs: int = 1
+    """Passes over the rollout per training epoch (Table 5 "Discriminator network update times": 1)."""
+
+    def __post_init__(self) -> None:
+        if not self.hidden_sizes or any(size < 1 for size in self.hidden_sizes):
+            raise ValueError(f"hidden_sizes must be non-empty positive widths, got {self.hidden_sizes!r}")
+        if not (self.learning_rate > 0 and np.isfinite(self.learning_rate)):
+            raise ValueError(f"learning_rate must be finite and > 0, got {self.learning_rate!r}")
+        if not (self.entropy_coefficient >= 0 and np.isfinite(self.entropy_coefficient)):
+            raise ValueError(f"entropy_coefficient must be finite and >= 0, got {self.entropy_coefficient!r}")
+        if self.minibatch_size < 1:
+            raise ValueError(f"minibatch_size must be >= 1, got {self.minibatch_size!r}")
+        if self.epochs < 1:
+            raise ValueError(f"epochs must be >= 1, got {self.epochs!r}")
+
+
+class Discriminator(nn.Module):
+    """MLP (tanh) on the concatenation of a normalised observation and an action; outputs the logit."""
+
+    def __init__(self, observation_dim: int, action_dim: int, hidden_sizes: tuple[int, ...] = (100, 100)) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = observation_dim + action_dim
+        for size in hidden_sizes:
+            layers += [nn.Linear(width, size), nn.Tanh()]
+            width = size
+        layers.append(nn.Linear(width, 1))
+        self.network = nn.Sequential(*layers)
+
+    def forward(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """Logits ``[B]`` for observations ``[B, D]`` and actions ``[B, A]``."""
+        return self.network(torch.cat([observations, actions], dim=-1)).squeeze(-1)
+
+
+def discriminator_loss(
+    expert_logits: torch.Tensor, policy_logits: torch.Tensor, entropy_coefficient: float
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Negative of Eq. 16 minus the entropy bonus.
+
+    ``loss = -mean(log D(expert)) - mean(log(1 - D(policy))) - c * mean(H(D))`` with
+    ``D = sigmoid(logit)`` and ``H`` the Bernoulli entropy.
+
+    Args:
+        expert_logits: ``[B_E]`` logits of expert pairs.
+        policy_logits: ``[B_P]`` logits of policy pairs.
+        entropy_coefficient: weight c of the entropy bonus.
+
+    Returns:
+        The scalar loss and metrics: ``expert_accuracy`` (D > 0.5 on expert pairs), ``policy_accuracy``
+        (D < 0.5 on policy pairs), ``entropy``, ``cross_entropy``.
+    """
+    expert_term = functional.binary_cross_entropy_with_logits(expert_logits, torch.ones_like(expert_logits))
+    policy_term = functional.binary_cross_entropy_with_logits(policy_logits, torch.zeros_like(policy_logits))
+    logits = torch.cat([expert_logits, policy_logits])
+    # H(p) = -p log p - (1-p) log(1-p), written with logits for stability: softplus(l) - l * sigmoid(l).
+    entropy = (functional.softplus(logits) - logits * torch.sigmoid(logits)).mean()
+    cross_entropy = expert_term + policy_term
+    loss = cross_entropy - entropy_coefficient * entropy
+    metrics = {
+        "expert_accuracy": float((expert_logits > 0).float().mean()),
+        "policy_accuracy": float((policy_logits < 0).float().mean()),
+        "entropy": float(entropy),
+        "cross_entropy": float(cross_entropy),
+    }
+    return loss, metrics
+
+
+def imitation_reward(logits: torch.Tensor) -> torch.Tensor:
+    """``r = -log(1 - sigmoid(logit)) = softplus(logit)``: positive, increasing in expert-likeness."""
+    return functional.softplus(logits)

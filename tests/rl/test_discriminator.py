@@ -1,0 +1,67 @@
+"""The GAIL discriminator (Eq. 16) and its imitation reward."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from safeil.algos.imitation_reward import DiscriminatorReward
+from safeil.rl.discriminator import DiscriminatorConfig, discriminator_loss, imitation_reward
+
+
+def test_loss_at_chance_matches_hand_computation() -> None:
+    # D = 0.5 everywhere: each cross-entropy term is log 2; the Bernoulli entropy is log 2.
+    logits = torch.zeros(4)
+    loss, metrics = discriminator_loss(logits, logits, entropy_coefficient=0.1)
+    assert float(loss) == pytest.approx(2 * math.log(2) - 0.1 * math.log(2), rel=1e-6)
+    assert metrics["entropy"] == pytest.approx(math.log(2), rel=1e-6)
+
+
+def test_loss_of_confident_logits_matches_hand_computation() -> None:
+    expert, policy = torch.tensor([2.0]), torch.tensor([-1.0])
+    loss, _ = discriminator_loss(expert, policy, entropy_coefficient=0.0)
+    # -log sigmoid(2) - log(1 - sigmoid(-1))
+    expected = -math.log(1 / (1 + math.exp(-2.0))) - math.log(1 - 1 / (1 + math.exp(1.0)))
+    assert float(loss) == pytest.approx(expected, rel=1e-6)
+
+
+def test_imitation_reward_is_minus_log_one_minus_d_and_increasing() -> None:
+    logits = torch.linspace(-5, 5, 11)
+    reward = imitation_reward(logits)
+    expected = -torch.log(1 - torch.sigmoid(logits.double()))
+    torch.testing.assert_close(reward.double(), expected, rtol=1e-5, atol=1e-6)
+    assert bool((reward[1:] > reward[:-1]).all()) and bool((reward > 0).all())
+
+
+def test_discriminator_separates_two_known_distributions_and_rewards_the_expert_one() -> None:
+    rng = np.random.default_rng(0)
+    observations = rng.normal(size=(2000, 3))
+    expert_actions = rng.normal(0.5, 0.1, size=(2000, 1))
+    policy_actions = rng.normal(-0.5, 0.1, size=(2000, 1))
+    reward_source = DiscriminatorReward(
+        observations, expert_actions, DiscriminatorConfig(learning_rate=3e-3, minibatch_size=200), seed=0
+    )
+    for _ in range(20):
+        metrics = reward_source.update(observations, policy_actions, rng)
+    assert metrics["discriminator_expert_accuracy"] > 0.95
+    assert metrics["discriminator_policy_accuracy"] > 0.95
+    expert_logits = reward_source.logits(observations[:200], expert_actions[:200])
+    policy_logits = reward_source.logits(observations[:200], policy_actions[:200])
+    assert expert_logits.min() > policy_logits.max()
+    # The reward grows as the pair looks more expert-like: along a path from policy to expert actions.
+    path = np.linspace(-0.5, 0.5, 11)[:, None]
+    rewards = reward_source.logits(np.zeros((11, 3)), path)
+    assert np.all(np.diff(rewards) > 0)
+
+
+def test_rejects_bad_expert_arrays_and_penalty() -> None:
+    config = DiscriminatorConfig()
+    with pytest.raises(ValueError, match="same, non-zero number"):
+        DiscriminatorReward(np.zeros((3, 2)), np.zeros((2, 1)), config)
+    with pytest.raises(ValueError, match="penalty"):
+        DiscriminatorReward(np.zeros((3, 2)), np.zeros((3, 1)), config, penalty=-1.0)
+    with pytest.raises(ValueError, match="learning_rate"):
+        DiscriminatorConfig(learning_rate=0.0)
