@@ -101,8 +101,10 @@ class OnPolicyConfig:
     """The policy-step component: TRPO, PPO-clip or CPO."""
     multiplier: MultiplierConfig = field(default_factory=GradientMultiplierConfig)
     """The multiplier component: gradient (Eq. 17), PID, or None (lambda = 0)."""
-    torch_threads: int = 2
-    """torch intra-op threads during the updates."""
+    torch_threads: int = 1
+    """torch intra-op threads during the updates. 1 by default: on a 2-core machine shared with other
+    processes, 2 threads made the updates 2-4x *slower* (torch's worker threads wait on busy cores;
+    measured: TRPO step 7.0 s vs 1.6 s, critics 3.1 s vs 0.8 s)."""
     checkpoint_every: int = 1
     """Write a checkpoint every this many epochs (and always after the last)."""
 

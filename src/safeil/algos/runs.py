@@ -68,17 +68,18 @@ def resolve_checkpoint(path: Path) -> Path:
 class ProgressLog:
     """``progress.csv`` plus TensorBoard scalars, one row per epoch.
 
-    On resume from epoch ``k``, rows with ``epoch >= k`` (written after the checkpoint by a run that
-    was then killed) are dropped, and TensorBoard events from step ``k`` on are purged.
+    Row ``k`` is written when epoch ``k`` completes. On resume from a checkpoint taken after
+    ``completed_epochs`` epochs, rows beyond it (written by a run that was killed before its next
+    checkpoint) are dropped, and so are TensorBoard events after that step.
     """
 
-    def __init__(self, directory: Path, start_epoch: int, tensorboard: bool = True) -> None:
+    def __init__(self, directory: Path, completed_epochs: int, tensorboard: bool = True) -> None:
         self.path = directory / PROGRESS_FILE
         self.columns: list[str] | None = None
         if self.path.exists():
             with self.path.open(newline="") as handle:
                 reader = csv.DictReader(handle)
-                kept = [row for row in reader if int(float(row["epoch"])) < start_epoch]
+                kept = [row for row in reader if int(float(row["epoch"])) <= completed_epochs]
                 self.columns = list(reader.fieldnames or []) or None
             with self.path.open("w", newline="") as handle:
                 if self.columns:
@@ -90,7 +91,8 @@ class ProgressLog:
             from torch.utils.tensorboard import SummaryWriter
 
             self.writer = SummaryWriter(
-                log_dir=str(directory / TENSORBOARD_DIRECTORY), purge_step=start_epoch if start_epoch else None
+                log_dir=str(directory / TENSORBOARD_DIRECTORY),
+                purge_step=completed_epochs + 1 if completed_epochs else None,
             )
 
     def write(self, row: dict[str, float]) -> None:

@@ -1,0 +1,59 @@
+"""``safeil eval``: evaluate a trained policy (run directory or checkpoint)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="evaluate a trained policy: return and cost mean +- std, fraction within the cost limit",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("run", type=Path, help="run directory or checkpoint file")
+    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--env", default=None, help="environment id (default: the checkpoint's)")
+    parser.add_argument("--cost-limit", type=float, default=None, help="default: the training cost limit")
+    parser.add_argument("--num-envs", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=10_000, help="reset seed of the evaluation episodes")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean action")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.set_defaults(handler=run_eval)
+
+
+def run_eval(args: argparse.Namespace) -> int:
+    from safeil.algos.environments import make_env
+    from safeil.algos.evaluation import evaluate_policy, load_policy
+
+    policy, metadata = load_policy(args.run, deterministic=not args.stochastic, rng=np.random.default_rng(args.seed))
+    env_id = args.env or metadata.env_id
+    cost_limit = metadata.cost_limit if args.cost_limit is None else float(args.cost_limit)
+    env = make_env(env_id, min(args.num_envs, args.episodes))
+    try:
+        observation_dim = int(np.prod(env.single_observation_space.shape))
+        action_dim = int(np.prod(env.single_action_space.shape))
+        if (observation_dim, action_dim) != (metadata.observation_dim, metadata.action_dim):
+            raise ValueError(
+                f"environment {env_id!r} has observation_dim {observation_dim} and action_dim {action_dim}, "
+                f"but the checkpoint ({metadata.env_id}) has observation_dim {metadata.observation_dim} "
+                f"and action_dim {metadata.action_dim}"
+            )
+        result = evaluate_policy(env, policy, args.episodes, cost_limit, seed=args.seed)
+    finally:
+        env.close()
+    summary = result.summary()
+    if args.json:
+        print(json.dumps({"env_id": env_id, "checkpoint": str(metadata.checkpoint), **summary}))
+    else:
+        mode = "stochastic" if args.stochastic else "deterministic"
+        print(f"{env_id}  {metadata.algorithm}  epoch {metadata.epoch}  {args.episodes} episodes ({mode})")
+        print(f"return {result.return_mean:.2f} +- {result.return_std:.2f}")
+        print(f"cost   {result.cost_mean:.2f} +- {result.cost_std:.2f}")
+        print(f"within cost limit {cost_limit:g}: {100 * result.fraction_within_limit:.1f}% of episodes")
+    return 0

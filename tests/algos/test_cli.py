@@ -1,0 +1,83 @@
+"""``safeil expert train`` and ``safeil eval`` end to end on the toy task, including a SIGKILLed run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from safeil.algos.runs import load_checkpoint, read_progress
+from safeil.cli import main
+
+TINY = [
+    "--env", "toy", "--cost-limit", "1", "--num-envs", "4", "--steps-per-epoch", "400",
+    "--hidden-sizes", "16,16", "--no-tensorboard", "--no-progress",
+]  # fmt: skip
+
+
+def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    assert main(["expert", "train", *TINY, "--steps", "8e2", "--out", str(tmp_path / "run")]) == 0
+    assert len(read_progress(tmp_path / "run")) == 2
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "6"]) == 0
+    output = capsys.readouterr().out
+    assert "return" in output and "+-" in output and "within cost limit 1" in output
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--cost-limit", "-3"], "cost_limit must be finite and >= 0, got -3.0"),
+        (["--cost-limit", "nan"], "cost_limit must be finite and >= 0, got nan"),
+        (["--algo", "sac"], "unknown algorithm 'sac'"),
+    ],
+)
+def test_bad_configs_are_clear_errors(tmp_path, capsys, arguments, message):
+    assert main(["expert", "train", *TINY, "--steps", "400", "--out", str(tmp_path), *arguments]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_eval_on_an_env_with_other_dimensions_is_a_clear_error(tmp_path: Path, capsys):
+    assert main(["expert", "train", *TINY, "--steps", "400", "--out", str(tmp_path / "run")]) == 0
+    assert main(["eval", str(tmp_path / "run"), "--episodes", "1", "--env", "PointGoal1-v0"]) == 2
+    error = capsys.readouterr().err
+    assert "observation_dim 60" in error and "the checkpoint (toy) has observation_dim 6" in error
+
+
+def test_eval_missing_checkpoint(tmp_path: Path, capsys):
+    assert main(["eval", str(tmp_path), "--episodes", "1"]) == 2
+    assert "no checkpoint" in capsys.readouterr().err
+
+
+def _train_command(out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "safeil.cli", "expert", "train", *TINY, "--steps", "12000", "--out", str(out), *extra]
+
+
+def test_sigkilled_run_resumes_to_the_same_parameters(tmp_path: Path):
+    environment = {**os.environ, "PYTHONHASHSEED": "0"}
+    subprocess.run(_train_command(tmp_path / "whole"), check=True, env=environment, capture_output=True)
+    process = subprocess.Popen(_train_command(tmp_path / "killed"), env=environment, stdout=subprocess.DEVNULL)
+    progress = tmp_path / "killed" / "progress.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and process.poll() is None:
+        if progress.exists() and len(progress.read_text().splitlines()) >= 4:  # header + 3 epochs
+            break
+        time.sleep(0.02)
+    assert process.poll() is None, "the run finished before it could be killed"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    killed_at = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")["epoch"]
+    assert 3 <= killed_at < 30
+    subprocess.run(_train_command(tmp_path / "killed", "--resume"), check=True, env=environment, capture_output=True)
+    whole = load_checkpoint(tmp_path / "whole" / "checkpoint.pt")
+    resumed = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")
+    assert resumed["epoch"] == whole["epoch"] == 30
+    for part in ("policy", "reward_critic", "cost_critic"):
+        for name, tensor in whole[part].items():
+            assert torch.equal(tensor, resumed[part][name]), f"{part}.{name}"
+    assert [row["epoch"] for row in read_progress(tmp_path / "killed")] == [float(e) for e in range(1, 31)]
