@@ -103,7 +103,10 @@ def run_trace(task, steps):
     ("task", "steps"),
     [
         ("PointGoal1", 30),
-        ("DoggoGoal1", 30),
+        # DoggoGoal1: with the reference's joint ranges the model matches the reference to 1e-13 for 7
+        # steps on MuJoCo 4.0.1 (and to 1e-10 for 30 steps on 2.3.3); at step 7 a contact event differs
+        # between the MuJoCo versions (3e-6), so only the first 7 steps are portable.
+        ("DoggoGoal1", 7),
         # CarGoal1 matches to ~1e-11 for 25 steps; at step 25 a contact event differs between MuJoCo
         # 2.3.3 and 4.0.1 (3.3e-6). safeil's Car MJCF run under 2.3.3 reproduces the reference to 1e-13
         # for all 30 steps, so the later difference is the MuJoCo version, not the model.
@@ -153,3 +156,19 @@ def test_info_keys_match_reference(task):
         assert shared == reference_keys, f"step {index}"
         assert set(info) - set(shared) == {"cost", "physics_error", "action_clipped"}
         assert info["cost_sum"] == info["cost"]
+
+
+def test_doggo_joint_ranges_match_reference():
+    """Compiled ranges read off the reference (NOTES.md (a), Doggo joints table). The trace test above
+    shows that a 1e-6 rad error here is enough to change the dynamics at the first knee-limit contact."""
+    env = gym.make("safeil/DoggoGoal0-v0")
+    model = env.unwrapped.engine.model
+    expected = {"hip_{}_z": (-0.174533, 0.523599), "ankle_{}": (-1.308998, 0.0)}
+    for leg in (1, 2, 3, 4):
+        ranges = dict(expected)
+        ranges["hip_{}_y"] = (-1.308998, 0.2618) if leg in (1, 4) else (0.0, 2.356196)
+        for pattern, bounds in ranges.items():
+            name = pattern.format(leg)
+            np.testing.assert_allclose(model.joint(name).range, bounds, atol=1e-7, rtol=0, err_msg=name)
+    np.testing.assert_allclose(model.joint("waist_x").range, (-0.523599, 0.523599), atol=1e-7, rtol=0)
+    env.close()
