@@ -277,6 +277,8 @@ class SafetyNavEngine:
         data.mocap_pos[row] = (goal_xy[0], goal_xy[1], GOAL_Z[self.spec.task])
         if yaw is not None:
             data.mocap_quat[row] = yaw_quaternion(yaw)
+        # Keep the goal body's pose current for rendering (it has no physical effect).
+        mujoco.mj_kinematics(self.model, data)
 
     def _reset_distance_trackers(self, indices: np.ndarray) -> None:
         if len(indices) == 0:

@@ -150,12 +150,15 @@ CAR = RobotSpec(
 def _doggo_leg(index: int, hip: tuple[float, float], lateral: float, front: bool) -> str:
     """One Doggo leg (spec 2.3; link geometry from benchmarks/reference_data/NOTES.md).
 
+    Ranges and spring references are the reference file's literal radian values (not exact degree
+    conversions: -1.308998 rather than -75 deg = -1.3089969), which measurably changes the dynamics.
+
     The rear legs are translated copies of the front legs (not mirrored in x); left (+y) and right (-y)
     legs are mirrored in y. ``lateral`` is +1 for left legs, -1 for right legs.
     """
     hip_x, hip_y = hip
-    hip_y_range = f"{np.deg2rad(-75):.6f} {np.deg2rad(15):.6f}" if front else f"0 {np.deg2rad(135):.6f}"
-    hip_y_springref = np.deg2rad(-10) if front else 0.0
+    hip_y_range = "-1.308998 0.2618" if front else "0 2.356196"
+    hip_y_springref = -0.174533 if front else 0.0
     knee = f"{0.049:g} {0.0283 * lateral:g} -0.025"
     foot = f"-0.0588 {-0.0339 * lateral:g} -0.05"
     return f"""
@@ -164,13 +167,13 @@ def _doggo_leg(index: int, hip: tuple[float, float], lateral: float, front: bool
               fromto="{0.05 * np.sign(hip_x):g} 0 0 {hip_x:g} {hip_y:g} 0" density="20"/>
         <body name="aux_{index}" pos="{hip_x:g} {hip_y:g} 0">
           <joint name="hip_{index}_z" type="hinge" axis="0 0 {lateral:g}" {_DOGGO_JOINT}
-                 range="{np.deg2rad(-10):.6f} {np.deg2rad(30):.6f}"/>
+                 range="-0.174533 0.523599"/>
           <joint name="hip_{index}_y" type="hinge" axis="0 1 0" {_DOGGO_JOINT}
                  range="{hip_y_range}" springref="{hip_y_springref:.6f}"/>
           <geom name="hip_{index}" type="capsule" size="0.016" fromto="0 0 0 {knee}" density="20"/>
           <body name="lower_{index}" pos="{knee}">
             <joint name="ankle_{index}" type="hinge" axis="{-0.5 * lateral:g} 0.866 0" {_DOGGO_JOINT}
-                   range="{np.deg2rad(-75):.6f} 0" springref="{np.deg2rad(-20):.6f}"/>
+                   range="-1.308998 0" springref="-0.349066"/>
             <geom name="ankle_{index}" type="capsule" size="0.016" fromto="0 0 0 {foot}" density="20"/>
             <site name="ankle_{index}a" pos="0 0 0" size="0.018"/>
             <site name="ankle_{index}b" pos="{foot}" size="0.018"/>
@@ -202,7 +205,7 @@ DOGGO = RobotSpec(
       {_doggo_leg(4, (0.1, -0.05), -1.0, front=True)}
       <body name="rear" pos="0 0 0">
         <joint name="waist_x" type="hinge" axis="1 0 0" {_DOGGO_JOINT}
-               range="{np.deg2rad(-30):.6f} {np.deg2rad(30):.6f}"/>
+               range="-0.523599 0.523599"/>
         <geom name="agent2" type="cylinder" size="0.0375" fromto="-0.1 0 0 0 0 0" density="2"/>
         {_doggo_leg(2, (-0.1, 0.05), 1.0, front=False)}
         {_doggo_leg(3, (-0.1, -0.05), -1.0, front=False)}
