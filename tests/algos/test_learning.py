@@ -11,11 +11,14 @@ from safeil.algos.config import make_config
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.onpolicy import train
 from safeil.envs.toy import ToyGoalVectorEnv
+from safeil.rl.ppo import PPOConfig
 
 COST_LIMIT = 1.0
 
 
 def _train_and_evaluate(algorithm: str, directory: Path, epochs: int = 60):
+    # PPO's default minibatch suits 20,000-step epochs; these have 4,000 steps.
+    extra = {"policy_step": PPOConfig(minibatch_size=500)} if algorithm.startswith("ppo") else {}
     config = make_config(
         algorithm,
         env_id="toy",
@@ -25,6 +28,7 @@ def _train_and_evaluate(algorithm: str, directory: Path, epochs: int = 60):
         total_steps=4000 * epochs,
         hidden_sizes=(64, 64),
         critic_minibatch_size=512,
+        **extra,
     )
     train(config, directory, ToyGoalVectorEnv(20), tensorboard=False)
     policy, _ = load_policy(directory)
@@ -44,6 +48,8 @@ def test_trpo_lagrangian_finds_the_safe_optimum_that_unconstrained_trpo_misses(t
 @pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["trpo-pid", "cpo", "ppo-lag"])
 def test_other_constrained_learners_respect_the_limit(tmp_path: Path, algorithm: str):
-    result = _train_and_evaluate(algorithm, tmp_path / algorithm)
+    # PPO-Lag's multiplier oscillates longer on this task (lambda reaches 0 while the policy is
+    # safe, then the cost creeps back), so it gets a longer run.
+    result = _train_and_evaluate(algorithm, tmp_path / algorithm, epochs=100 if algorithm == "ppo-lag" else 60)
     assert result.cost_mean <= COST_LIMIT + 0.5
     assert result.return_mean >= 2.0

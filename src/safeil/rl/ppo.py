@@ -15,7 +15,7 @@ from safeil.rl.policy_step import PolicyBatch
 @dataclass(frozen=True)
 class PPOConfig:
     """PPO-clip policy step. Defaults follow OmniSafe's PPO-Lag except the minibatch, which is
-    large (4,096) so that an epoch of 20,000 samples costs a handful of Adam steps per pass."""
+    large (2,048) so that an epoch of 20,000 samples costs 10 Adam steps per pass, not 300."""
 
     clip_ratio: float = 0.2
     """epsilon of the clipped surrogate."""
@@ -23,7 +23,7 @@ class PPOConfig:
     """Adam learning rate of the policy."""
     update_epochs: int = 10
     """Passes over the epoch's data."""
-    minibatch_size: int = 4096
+    minibatch_size: int = 2048
     """Samples per Adam step."""
     target_kl: float = 0.02
     """Stop the passes early once the mean KL to the rollout policy exceeds this."""
