@@ -8,7 +8,7 @@ import torch
 
 from safeil.rl.networks import (
     GaussianPolicy,
-    NumpyPolicySnapshot,
+    PolicySnapshot,
     ValueNetwork,
     gaussian_entropy,
     gaussian_kl,
@@ -49,14 +49,14 @@ def test_frozen_parameters_do_not_follow_in_place_updates():
     assert not torch.equal(old_log_std, policy.log_std)
 
 
-def test_numpy_snapshot_matches_torch_forward():
+def test_policy_snapshot_matches_module_forward():
     torch.manual_seed(0)
     policy = GaussianPolicy(10, 3, (32, 32))
     with torch.no_grad():
         for parameter in policy.parameters():
             parameter.add_(0.1 * torch.randn_like(parameter))
     observations = np.random.default_rng(0).normal(size=(20, 10)).astype(np.float32)
-    snapshot = NumpyPolicySnapshot(policy)
+    snapshot = PolicySnapshot(policy)
     expected = policy(torch.from_numpy(observations))[0].detach().numpy()
     np.testing.assert_allclose(snapshot.mean(observations), expected, rtol=1e-5, atol=1e-6)
     samples = snapshot.sample(np.repeat(observations[:1], 20000, axis=0), np.random.default_rng(1))

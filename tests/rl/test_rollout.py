@@ -9,7 +9,7 @@ import torch
 from safeil.algos.onpolicy import state_values
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.envs.toy import HAZARD_RADIUS, ToyGoalVectorEnv
-from safeil.rl.networks import GaussianPolicy, NumpyPolicySnapshot, ValueNetwork
+from safeil.rl.networks import GaussianPolicy, PolicySnapshot, ValueNetwork
 from safeil.rl.normalization import ObservationNormalizer
 from safeil.rl.rollout import collect_rollout
 
@@ -19,7 +19,7 @@ def _rollout(steps: int = 60, num_envs: int = 3, max_episode_steps: int = 7, see
     env = ToyGoalVectorEnv(num_envs, max_episode_steps=max_episode_steps)
     policy = GaussianPolicy(6, 2, (8,), log_std_init=0.5)
     normalizer = ObservationNormalizer(6)
-    rollout = collect_rollout(env, NumpyPolicySnapshot(policy), normalizer, steps, seed, np.random.default_rng(0))
+    rollout = collect_rollout(env, PolicySnapshot(policy), normalizer, steps, seed, np.random.default_rng(0))
     return env, rollout, normalizer
 
 

@@ -12,7 +12,7 @@ import torch
 from safeil.algos.config import config_from_json
 from safeil.algos.runs import load_checkpoint, resolve_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
-from safeil.rl.networks import GaussianPolicy, NumpyPolicySnapshot
+from safeil.rl.networks import GaussianPolicy, PolicySnapshot
 from safeil.rl.normalization import ObservationNormalizer
 
 PolicyFunction = Callable[[np.ndarray], np.ndarray]
@@ -142,7 +142,7 @@ class LoadedPolicy:
         deterministic: bool = True,
         rng: np.random.Generator | None = None,
     ) -> None:
-        self.snapshot = NumpyPolicySnapshot(policy)
+        self.snapshot = PolicySnapshot(policy)
         self.normalizer = normalizer
         self.metadata = metadata
         self.deterministic = deterministic

@@ -39,7 +39,7 @@ from safeil.rl.multipliers import (
     PIDMultiplier,
     PIDMultiplierConfig,
 )
-from safeil.rl.networks import GaussianPolicy, NumpyPolicySnapshot, ValueNetwork
+from safeil.rl.networks import GaussianPolicy, PolicySnapshot, ValueNetwork
 from safeil.rl.normalization import ObservationNormalizer
 from safeil.rl.policy_step import PolicyBatch, PolicyStep, penalized_advantages
 from safeil.rl.ppo import PPOClipStep, PPOConfig
@@ -252,7 +252,7 @@ def run_epoch(
     epoch_start = time.perf_counter()
     rollout = collect_rollout(
         env,
-        NumpyPolicySnapshot(learner.policy),
+        PolicySnapshot(learner.policy),
         learner.normalizer,
         config.steps_per_env,
         seed=epoch_seed(config.seed, learner.epoch),

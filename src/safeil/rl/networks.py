@@ -130,32 +130,37 @@ def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
     return (log_std + 0.5 * float(np.log(2.0 * np.pi * np.e))).sum()
 
 
-class NumpyPolicySnapshot:
-    """A frozen numpy copy of a :class:`GaussianPolicy` for cheap per-step action sampling.
+class PolicySnapshot:
+    """A frozen copy of a :class:`GaussianPolicy` for cheap per-step action sampling on numpy arrays.
 
     A rollout calls the policy once per environment step on a small batch (``[N, D]`` with N ~ 20),
-    where torch's per-operator dispatch overhead dominates the arithmetic; a float32 numpy forward
-    pass is several times cheaper there. The snapshot is taken once per rollout, so it always matches
-    the parameters the policy step later differentiates.
+    where ``nn.Module`` dispatch and autograd bookkeeping dominate the arithmetic; the snapshot runs
+    the bare ``addmm``/``tanh`` kernels under ``torch.inference_mode``. It deliberately uses torch, not
+    numpy: numpy's OpenBLAS starts its own threads for these matmuls, and on a busy 2-core machine
+    that made a 1,000-step rollout 30x slower (2.1 s vs 0.07 s for 1,000 ``[20, 256] @ [256, 256]``),
+    whereas torch obeys ``torch.set_num_threads``. The snapshot is taken once per rollout, so it always
+    matches the parameters the policy step later differentiates; the action noise comes from a numpy
+    generator so that its state can be checkpointed.
     """
 
     def __init__(self, policy: GaussianPolicy) -> None:
         linear_layers = [module for module in policy.mean_network if isinstance(module, nn.Linear)]
         activations = [module for module in policy.mean_network if not isinstance(module, nn.Linear)]
         self.activation = "tanh" if all(isinstance(module, nn.Tanh) for module in activations) else "relu"
-        self.weights = [layer.weight.detach().numpy().T.astype(np.float32).copy() for layer in linear_layers]
-        self.biases = [layer.bias.detach().numpy().astype(np.float32).copy() for layer in linear_layers]
+        self.weights = [layer.weight.detach().T.contiguous().clone() for layer in linear_layers]
+        self.biases = [layer.bias.detach().clone() for layer in linear_layers]
         self.std = np.exp(policy.log_std.detach().numpy()).astype(np.float64)
 
     def mean(self, observations: np.ndarray) -> np.ndarray:
         """Mean action ``[B, A]`` (float64) for observations ``[B, D]``."""
-        hidden = np.asarray(observations, dtype=np.float32)
-        last = len(self.weights) - 1
-        for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
-            hidden = hidden @ weight + bias
-            if index < last:
-                hidden = np.tanh(hidden) if self.activation == "tanh" else np.maximum(hidden, 0.0)
-        return hidden.astype(np.float64)
+        with torch.inference_mode():
+            hidden = torch.from_numpy(np.ascontiguousarray(observations, dtype=np.float32))
+            last = len(self.weights) - 1
+            for index, (weight, bias) in enumerate(zip(self.weights, self.biases, strict=True)):
+                hidden = torch.addmm(bias, hidden, weight)
+                if index < last:
+                    hidden = torch.tanh(hidden) if self.activation == "tanh" else torch.relu(hidden)
+            return hidden.numpy().astype(np.float64)
 
     def sample(self, observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Actions ``[B, A]`` drawn from the Gaussian policy with noise from ``rng``."""

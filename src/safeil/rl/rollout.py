@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeil.envs.protocol import SafeVectorEnv
-from safeil.rl.networks import NumpyPolicySnapshot
+from safeil.rl.networks import PolicySnapshot
 from safeil.rl.normalization import ObservationNormalizer
 
 
@@ -60,7 +60,7 @@ class Rollout:
 
 def collect_rollout(
     env: SafeVectorEnv,
-    policy: NumpyPolicySnapshot,
+    policy: PolicySnapshot,
     normalizer: ObservationNormalizer,
     steps_per_env: int,
     seed: int,
@@ -77,7 +77,7 @@ def collect_rollout(
 
     Args:
         env: the batched environment.
-        policy: numpy snapshot of the current policy.
+        policy: snapshot of the current policy.
         normalizer: running observation statistics; updated with every new observation when
             ``update_normalizer`` (before normalising it, as OmniSafe).
         steps_per_env: T.
