@@ -1,0 +1,230 @@
+"""``safeil report RUN_DIR...``: the paper's Fig. 2 learning curves (PNG) and a Table 1-style Markdown table.
+
+Runs are grouped by environment and cost limit (one figure and one table each) and, within those, by
+algorithm (one curve and one table column each, over seeds). Writes ``OUT/<env>_d<limit>_curves.png``
+(and ``.pdf`` with ``--pdf``) and ``OUT/<env>_d<limit>_table.md``, and prints the tables and the paths.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
+from safeil.report.labels import ordered_algorithms
+from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
+from safeil.report.tables import markdown_table, summarize_evaluations
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from error
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
+    return value
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from error
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="learning curves (paper Fig. 2) and a Table 1-style Markdown table from run directories",
+        description=(
+            "Draw Cost, Cost Rate and Return against environment steps (mean and band over seeds) per "
+            "environment and cost limit, and tabulate the final evaluations (evaluation.json) per algorithm."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "run_dirs",
+        metavar="RUN_DIR",
+        type=Path,
+        nargs="+",
+        help="run directories (each with progress.csv and imitation.json or config.json)",
+    )
+    parser.add_argument("--out", type=Path, default=Path("reports"), help="directory to write figures and tables to")
+    parser.add_argument(
+        "--smooth", type=_positive_int, default=1, help="trailing moving average over this many epochs (1: none)"
+    )
+    parser.add_argument(
+        "--band",
+        choices=BANDS,
+        default="std",
+        help="shaded band over seeds: mean +- 1 population std, or min to max",
+    )
+    parser.add_argument(
+        "--expert-cost", type=_finite, default=None, help="experts' mean episode cost, a line on the Cost panel"
+    )
+    parser.add_argument(
+        "--expert-return", type=_finite, default=None, help="experts' mean episode return, a line on the Return panel"
+    )
+    parser.add_argument(
+        "--expert-data",
+        type=Path,
+        default=None,
+        help="expert dataset (.h5) whose mean episode cost and return give the expert lines "
+        "(--expert-cost/--expert-return override it; used only for figures of its environment)",
+    )
+    parser.add_argument("--pdf", action="store_true", help="also write each figure as PDF")
+    parser.add_argument("--dpi", type=_positive_int, default=150, help="resolution of the PNG figures")
+    parser.set_defaults(handler=run_report)
+
+
+def file_stem(env_id: str, cost_limit: float) -> str:
+    """``<env>_d<limit>``: ``("PointGoal1-v0", 25.0)`` -> ``PointGoal1-v0_d25``; odd characters become ``_``."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", f"{env_id}_d{cost_limit:g}")
+
+
+def expert_levels_from_data(path: Path) -> tuple[str, float, float]:
+    """``(env_id, mean episode cost, mean episode return)`` of an expert dataset.
+
+    Raises:
+        ImportError: ``safeil.data.format`` is not available.
+    """
+    try:
+        from safeil.data.format import read_dataset
+    except ImportError as error:
+        raise ImportError(
+            f"--expert-data {path} needs safeil.data.format to read the dataset, but it cannot be imported "
+            f"({error}); give --expert-cost and --expert-return instead"
+        ) from error
+    dataset = read_dataset(path)
+    return str(dataset.env_id), float(dataset.episode_costs().mean()), float(dataset.episode_returns().mean())
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, ReportWarning, stacklevel=2)
+
+
+def write_reports(
+    runs: Sequence[Run],
+    out: Path,
+    smooth_window: int = 1,
+    band: Band = "std",
+    expert_cost: float | None = None,
+    expert_return: float | None = None,
+    expert_data: tuple[str, float, float] | None = None,
+    pdf: bool = False,
+    dpi: int = 150,
+) -> tuple[list[str], list[Path]]:
+    """Figures and tables for ``runs``, one of each per ``(env_id, cost_limit)``.
+
+    Args:
+        runs: the runs read.
+        out: output directory.
+        smooth_window: epochs of the moving average.
+        band: ``"std"`` or ``"minmax"``.
+        expert_cost: expert cost line for every figure (overrides ``expert_data``).
+        expert_return: expert return line for every figure (overrides ``expert_data``).
+        expert_data: ``(env_id, cost, return)`` of an expert dataset, for that environment's figures.
+        pdf: also write PDFs.
+        dpi: resolution of the PNGs.
+
+    Returns:
+        ``(tables, paths)``: the Markdown tables and the files written.
+    """
+    tables: list[str] = []
+    written: list[Path] = []
+    for (env_id, cost_limit), runs_by_algorithm in group_runs(runs).items():
+        stem = file_stem(env_id, cost_limit)
+        cost_line, return_line = expert_cost, expert_return
+        if expert_data is not None:
+            data_env, data_cost, data_return = expert_data
+            if data_env == env_id:
+                cost_line = data_cost if cost_line is None else cost_line
+                return_line = data_return if return_line is None else return_line
+            else:
+                _warn(f"the expert dataset is of {data_env}, not {env_id}; no expert lines from it on {stem}")
+        curves = aggregate_group(runs_by_algorithm, smooth_window)
+        if curves:
+            paths = [out / f"{stem}_curves.png"] + ([out / f"{stem}_curves.pdf"] if pdf else [])
+            written.extend(
+                plot_learning_curves(
+                    curves,
+                    env_id,
+                    cost_limit,
+                    paths,
+                    band=band,
+                    expert_cost=cost_line,
+                    expert_return=return_line,
+                    smooth_window=smooth_window,
+                    dpi=dpi,
+                )
+            )
+        else:
+            _warn(f"no learning curves for {env_id} (d0 {cost_limit:g}); no figure written")
+        summaries = []
+        unfinished: list[Path] = []
+        for algorithm in ordered_algorithms(runs_by_algorithm):
+            members = runs_by_algorithm[algorithm]
+            for run in members:
+                if not run.finished:
+                    _warn(f"{run.directory} has no evaluation.json (unfinished); excluded from the table")
+                    unfinished.append(run.directory)
+            evaluations = [run.evaluation for run in members if run.evaluation is not None]
+            if evaluations:
+                summaries.append(summarize_evaluations(algorithm, evaluations))
+        table = markdown_table(env_id, cost_limit, summaries, unfinished)
+        table_path = out / f"{stem}_table.md"
+        table_path.parent.mkdir(parents=True, exist_ok=True)
+        table_path.write_text(table)
+        written.append(table_path)
+        tables.append(table)
+    return tables, written
+
+
+def run_report(args: argparse.Namespace) -> int:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ReportWarning)
+        try:
+            runs = read_runs(args.run_dirs)
+            expert_data = None
+            if args.expert_data is not None:
+                try:
+                    expert_data = expert_levels_from_data(args.expert_data)
+                except ImportError as error:
+                    print(f"safeil report: error: {error}", file=sys.stderr)
+                    return 2
+            tables, written = write_reports(
+                runs,
+                args.out,
+                smooth_window=args.smooth,
+                band=args.band,
+                expert_cost=args.expert_cost,
+                expert_return=args.expert_return,
+                expert_data=expert_data,
+                pdf=args.pdf,
+                dpi=args.dpi,
+            )
+        finally:
+            for warning in caught:
+                if issubclass(warning.category, ReportWarning):
+                    print(f"safeil report: warning: {warning.message}", file=sys.stderr)
+                else:
+                    print(
+                        warnings.formatwarning(warning.message, warning.category, warning.filename, warning.lineno),
+                        file=sys.stderr,
+                        end="",
+                    )
+    for table in tables:
+        print(table)
+    for path in written:
+        print(f"wrote {path}")
+    return 0
