@@ -13,8 +13,10 @@ import safeil.commands
 
 
 def command_modules() -> list[str]:
-    """Names of the modules in ``safeil.commands``; each one adds its subcommand(s)."""
-    return sorted(info.name for info in pkgutil.iter_modules(safeil.commands.__path__))
+    """Names of the modules in ``safeil.commands``; each one adds its subcommand(s).
+
+    Modules whose name starts with an underscore are shared helpers, not commands."""
+    return sorted(info.name for info in pkgutil.iter_modules(safeil.commands.__path__) if not info.name.startswith("_"))
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -96,8 +96,8 @@ def discriminator_loss(
     metrics = {
         "expert_accuracy": float((expert_logits > 0).float().mean()),
         "policy_accuracy": float((policy_logits < 0).float().mean()),
-        "entropy": float(entropy),
-        "cross_entropy": float(cross_entropy),
+        "entropy": float(entropy.detach()),
+        "cross_entropy": float(cross_entropy.detach()),
     }
     return loss, metrics
 

@@ -1,0 +1,245 @@
+"""Adversarial imitation under a cost limit: LGAIL and its baselines as configurations of one trainer.
+
+Every variant is the on-policy trainer of ``safeil.algos.onpolicy`` (TRPO generator, reward and cost
+critics) with the discriminator reward of ``safeil.algos.imitation_reward``; they differ only in
+their :class:`ImitationConfig`:
+
+| variant | policy step | multiplier | reward | expert data |
+| --- | --- | --- | --- | --- |
+| ``lgail`` | TRPO | gradient on lambda (Eq. 17; Adam, init 1, lr 5e-2), Eq. 18 objective | discriminator | all |
+| ``gail`` | TRPO | none | discriminator | all |
+| ``rail`` | TRPO | none | discriminator - 5 * cost (appendix C) | all |
+| ``cgail`` | CPO | (in the step) | discriminator | all |
+| ``2iwil`` | TRPO | none | discriminator | episode cost <= d0 only (section 5.1) |
+
+One epoch: collect rollout -> update discriminator and relabel rewards -> GAE for reward and cost ->
+update lambda from the epoch's mean episode cost against d0 -> policy step -> critic steps -> log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
+from safeil.algos.imitation_reward import DiscriminatorReward
+from safeil.algos.runs import CHECKPOINT_FILE
+from safeil.rl.discriminator import DiscriminatorConfig
+
+IMITATION_CONFIG_FILE = "imitation.json"
+RAIL_PENALTY = 5.0
+
+
+@dataclass(frozen=True)
+class ImitationConfig:
+    """A safe imitation learning run: the generator's on-policy config plus the imitation parts."""
+
+    algorithm: str
+    """One of IMITATION_ALGORITHMS."""
+    data_path: str
+    """The expert dataset (``safeil.data`` HDF5 file)."""
+    generator: OnPolicyConfig
+    """The generator: TRPO (or CPO) with critics and multiplier; its ``cost_limit`` is d0."""
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """The discriminator r_alpha (paper Table 5)."""
+    penalty: float = 0.0
+    """RAIL's fixed weight on the cost subtracted from the imitation reward (appendix C: 5)."""
+    filter_by_episode_cost: bool = False
+    """2IWIL/IC-GAIL: imitate only the trajectories whose recorded episode cost is <= d0."""
+    evaluation_episodes: int = 30
+    """Episodes of the final evaluation (paper: 30)."""
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in IMITATION_ALGORITHMS:
+            raise ValueError(f"unknown algorithm {self.algorithm!r}; expected one of {', '.join(IMITATION_ALGORITHMS)}")
+        if not self.data_path:
+            raise ValueError("data_path must name an expert dataset file")
+        if not (math.isfinite(self.penalty) and self.penalty >= 0):
+            raise ValueError(f"penalty must be finite and >= 0, got {self.penalty!r}")
+        if self.evaluation_episodes < 1:
+            raise ValueError(f"evaluation_episodes must be >= 1, got {self.evaluation_episodes!r}")
+
+    @property
+    def cost_limit(self) -> float:
+        return self.generator.cost_limit
+
+
+def _lgail(**generator: Any) -> dict[str, Any]:
+    return {"generator": ALGORITHMS["trpo-lag"](algorithm="lgail", **generator)}
+
+
+def _gail(**generator: Any) -> dict[str, Any]:
+    return {"generator": ALGORITHMS["trpo"](algorithm="gail", **generator)}
+
+
+def _rail(**generator: Any) -> dict[str, Any]:
+    return {"generator": ALGORITHMS["trpo"](algorithm="rail", **generator), "penalty": RAIL_PENALTY}
+
+
+def _cgail(**generator: Any) -> dict[str, Any]:
+    return {"generator": ALGORITHMS["cpo"](algorithm="cgail", **generator)}
+
+
+def _two_iwil(**generator: Any) -> dict[str, Any]:
+    return {"generator": ALGORITHMS["trpo"](algorithm="2iwil", **generator), "filter_by_episode_cost": True}
+
+
+IMITATION_ALGORITHMS: dict[str, Callable[..., dict[str, Any]]] = {
+    "lgail": _lgail,
+    "gail": _gail,
+    "rail": _rail,
+    "cgail": _cgail,
+    "2iwil": _two_iwil,
+}
+
+
+def make_imitation_config(
+    algorithm: str,
+    data_path: str | Path,
+    discriminator: DiscriminatorConfig | None = None,
+    evaluation_episodes: int = 30,
+    **generator: Any,
+) -> ImitationConfig:
+    """The named variant with generator overrides (``env_id``, ``cost_limit``, ``total_steps``, ...)."""
+    if algorithm not in IMITATION_ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algorithm!r}; expected one of {', '.join(IMITATION_ALGORITHMS)}")
+    parts = IMITATION_ALGORITHMS[algorithm](**generator)
+    return ImitationConfig(
+        algorithm=algorithm,
+        data_path=str(data_path),
+        discriminator=discriminator or DiscriminatorConfig(),
+        evaluation_episodes=evaluation_episodes,
+        **parts,
+    )
+
+
+def imitation_config_to_dict(config: ImitationConfig) -> dict[str, Any]:
+    """JSON-ready record of the run (the generator in ``safeil.algos.config``'s format)."""
+    return {
+        "algorithm": config.algorithm,
+        "data_path": config.data_path,
+        "generator": config_to_dict(config.generator),
+        "discriminator": {
+            **dataclasses.asdict(config.discriminator),
+            "hidden_sizes": list(config.discriminator.hidden_sizes),
+        },
+        "penalty": config.penalty,
+        "filter_by_episode_cost": config.filter_by_episode_cost,
+        "evaluation_episodes": config.evaluation_episodes,
+    }
+
+
+def imitation_config_from_dict(data: dict[str, Any]) -> ImitationConfig:
+    from safeil.algos.config import config_from_dict
+
+    data = dict(data)
+    known = {f.name for f in dataclasses.fields(ImitationConfig)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"unknown imitation config keys {unknown}; allowed: {sorted(known)}")
+    discriminator = dict(data.get("discriminator", {}))
+    if "hidden_sizes" in discriminator:
+        discriminator["hidden_sizes"] = tuple(int(size) for size in discriminator["hidden_sizes"])
+    data["discriminator"] = DiscriminatorConfig(**discriminator)
+    data["generator"] = config_from_dict(data["generator"])
+    return ImitationConfig(**data)
+
+
+def build_reward_source(config: ImitationConfig, dataset: Any) -> tuple[DiscriminatorReward, Any]:
+    """The discriminator reward on ``dataset`` (2IWIL: on its trajectories with episode cost <= d0).
+
+    Returns:
+        ``(reward_source, dataset_used)``.
+    """
+    from safeil.data.dataset import filter_by_episode_cost
+
+    used = filter_by_episode_cost(dataset, config.cost_limit) if config.filter_by_episode_cost else dataset
+    observations, actions = used.state_action_pairs()
+    reward_source = DiscriminatorReward(
+        observations, actions, config.discriminator, penalty=config.penalty, seed=config.generator.seed
+    )
+    return reward_source, used
+
+
+def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None:
+    path = Path(run_directory) / IMITATION_CONFIG_FILE
+    path.write_text(json.dumps(imitation_config_to_dict(config), indent=2, sort_keys=True) + "\n")
+
+
+EVALUATION_FILE = "evaluation.json"
+
+
+def train_imitation(
+    config: ImitationConfig,
+    run_directory: Path,
+    resume: bool = False,
+    on_epoch: Callable[[dict[str, float]], None] | None = None,
+    max_epochs: int | None = None,
+    tensorboard: bool = True,
+    env: Any = None,
+) -> dict[str, Any]:
+    """Train ``config`` in ``run_directory`` (resumable), then evaluate the final policy.
+
+    Returns:
+        The evaluation record written to ``run_directory/evaluation.json``: Cost (mean episode cost
+        over ``evaluation_episodes``), Return, the fraction of episodes within d0, and the training
+        Cost Rate (total training cost / total training steps).
+    """
+    from safeil.algos.environments import make_env
+    from safeil.algos.evaluation import evaluate_policy, load_policy
+    from safeil.algos.onpolicy import train
+    from safeil.data.format import read_dataset
+
+    run_directory = Path(run_directory)
+    generator = config.generator
+    dataset = read_dataset(config.data_path)
+    env = env if env is not None else make_env(generator.env_id, generator.num_envs)
+    observation_dim = int(env.single_observation_space.shape[0])
+    action_dim = int(env.single_action_space.shape[0])
+    if (dataset.observation_dim, dataset.action_dim) != (observation_dim, action_dim):
+        raise ValueError(
+            f"dataset {config.data_path} holds {dataset.env_id} pairs with observation_dim {dataset.observation_dim} "
+            f"and action_dim {dataset.action_dim}, but {generator.env_id} has {observation_dim} and {action_dim}"
+        )
+    reward_source, used = build_reward_source(config, dataset)
+    if resume:
+        saved = imitation_config_from_dict(json.loads((run_directory / IMITATION_CONFIG_FILE).read_text()))
+        if imitation_config_to_dict(saved) != imitation_config_to_dict(config):
+            raise ValueError(f"config differs from the run's {run_directory / IMITATION_CONFIG_FILE}")
+    else:
+        if (run_directory / CHECKPOINT_FILE).exists():
+            raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
+        run_directory.mkdir(parents=True, exist_ok=True)
+        write_imitation_config(config, run_directory)
+    learner = train(
+        generator,
+        run_directory,
+        env,
+        reward_source=reward_source,
+        resume=resume,
+        on_epoch=on_epoch,
+        max_epochs=max_epochs,
+        tensorboard=tensorboard,
+    )
+    record: dict[str, Any] = {
+        "algorithm": config.algorithm,
+        "env_id": generator.env_id,
+        "cost_limit": config.cost_limit,
+        "seed": generator.seed,
+        "expert_trajectories": used.num_trajectories,
+        "total_env_steps": learner.total_env_steps,
+        "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
+        "finished": learner.epoch >= generator.num_epochs,
+    }
+    if record["finished"]:
+        policy, _ = load_policy(run_directory)
+        result = evaluate_policy(env, policy, config.evaluation_episodes, config.cost_limit)
+        record.update(result.summary())
+        (run_directory / EVALUATION_FILE).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+    env.close()
+    return record

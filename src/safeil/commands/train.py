@@ -1,0 +1,128 @@
+"""``safeil train``: safe imitation learning (LGAIL by default) from an expert dataset.
+
+With no options it runs LGAIL on PointGoal1 with the shipped experts' 45-trajectory mixture and a
+cost limit d0 = 25, for 3e6 environment steps; ``--preset demo`` is a short run (what ``make demo``
+shows). Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
+(Cost, Return, fraction of episodes within d0) plus the training Cost Rate, written to
+``RUN/evaluation.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # The paper-scale run: 3e6 steps (the paper's PointGoal1 curves), 10 envs x 1000-step episodes per epoch.
+    "full": {"steps": 3_000_000, "num_envs": 10, "steps_per_epoch": 10_000},
+    # A few minutes on a laptop: enough to watch lambda react to the cost, not to converge.
+    "demo": {"steps": 200_000, "num_envs": 10, "steps_per_epoch": 10_000},
+}
+
+
+def _step_count(text: str) -> int:
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number of steps, got {text!r}") from error
+    if not math.isfinite(value) or value < 1 or value != int(value):
+        raise argparse.ArgumentTypeError(f"expected a positive whole number of steps, got {text!r}")
+    return int(value)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from safeil.algos.imitation import IMITATION_ALGORITHMS
+
+    parser = subparsers.add_parser(
+        "train",
+        help="safe imitation learning (LGAIL, GAIL, RAIL, CGAIL, 2IWIL) from an expert dataset",
+        description=__doc__,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--algo", default="lgail", choices=sorted(IMITATION_ALGORITHMS), help="the algorithm")
+    parser.add_argument("--env", default="PointGoal1-v0", help="environment id")
+    parser.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help="expert dataset (HDF5, see docs/data_format.md); default: the shipped mixture for --env, "
+        "built from the shipped experts on first use",
+    )
+    parser.add_argument("--cost-limit", type=float, default=25.0, help="the prescribed cost limit d0")
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
+    parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
+    parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
+    parser.add_argument(
+        "--steps-per-epoch", type=int, default=None, help="steps per epoch, all envs together (overrides --preset)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
+    parser.add_argument("--eval-episodes", type=int, default=30, help="episodes of the final evaluation")
+    parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
+    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    parser.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
+    parser.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
+    parser.set_defaults(handler=run)
+
+
+def default_run_directory(algorithm: str, env_id: str, cost_limit: float, seed: int) -> Path:
+    return Path("runs") / f"{algorithm}-{env_id.removesuffix('-v0')}-d{cost_limit:g}-s{seed}"
+
+
+def run(args: argparse.Namespace) -> int:
+    from safeil.algos.imitation import (
+        IMITATION_CONFIG_FILE,
+        imitation_config_from_dict,
+        make_imitation_config,
+        train_imitation,
+    )
+    from safeil.algos.runs import CHECKPOINT_FILE, load_checkpoint
+    from safeil.commands._progress import epoch_progress
+    from safeil.data.shipped import default_dataset
+
+    out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
+    if args.resume:
+        if not (out / CHECKPOINT_FILE).is_file():
+            raise FileNotFoundError(f"--resume: no checkpoint in {out}")
+        config = imitation_config_from_dict(json.loads((out / IMITATION_CONFIG_FILE).read_text()))
+        completed = int(load_checkpoint(out / CHECKPOINT_FILE)["epoch"])
+    else:
+        preset = dict(PRESETS[args.preset])
+        for key in ("steps", "num_envs", "steps_per_epoch"):
+            if getattr(args, key) is not None:
+                preset[key] = getattr(args, key)
+        data = args.data if args.data is not None else default_dataset(args.env)
+        config = make_imitation_config(
+            args.algo,
+            data,
+            evaluation_episodes=args.eval_episodes,
+            env_id=args.env,
+            cost_limit=args.cost_limit,
+            total_steps=preset["steps"],
+            num_envs=preset["num_envs"],
+            steps_per_epoch=preset["steps_per_epoch"],
+            seed=args.seed,
+        )
+        completed = 0
+    generator = config.generator
+    with epoch_progress(
+        f"{config.algorithm} {generator.env_id} d0={config.cost_limit:g}",
+        generator.num_epochs,
+        completed,
+        enabled=not args.no_progress,
+    ) as on_epoch:
+        record = train_imitation(
+            config, out, resume=args.resume, on_epoch=on_epoch, tensorboard=not args.no_tensorboard
+        )
+    print(f"run directory: {out}")
+    if "cost_mean" in record:
+        within = record["fraction_within_limit"]
+        print(
+            f"final policy over {int(record['episodes'])} episodes: "
+            f"Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} (d0 = {config.cost_limit:g}), "
+            f"Return {record['return_mean']:.2f} ± {record['return_std']:.2f}, "
+            f"within d0 {100 * within:.0f}% of episodes; training Cost Rate {record['cost_rate']:.4f}"
+        )
+    return 0
