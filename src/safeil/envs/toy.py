@@ -18,6 +18,10 @@ Reward: ``distance_before - distance_after`` to the goal (as Safety Gym's goal r
 reaching the goal (distance < 0.15). Cost: 1 while the position is strictly inside the hazard, else 0.
 
 Episode end: ``terminated`` when the goal is reached; ``truncated`` after ``max_episode_steps`` (50).
+With ``continue_on_goal=True`` the episode instead goes on, as Safety Gym's goal tasks do: reaching
+the goal gives the +1 and puts the point back at a new start position, and only the time limit ends the
+episode. Fixed-length episodes matter for adversarial imitation, whose positive per-step reward would
+otherwise favour never reaching a terminal goal (the survival bias of GAIL's -log(1 - D) reward).
 
 Known optimum: any path that reaches the goal collects the undiscounted return
 ``|start - goal| - 0.15 + 1`` (about 2.85); the straight path (19 steps) crosses the hazard for about
@@ -56,7 +60,9 @@ class ToyGoalVectorEnv:
         observation_padding: extra zero observation dimensions.
     """
 
-    def __init__(self, num_envs: int, max_episode_steps: int = 50, observation_padding: int = 0) -> None:
+    def __init__(
+        self, num_envs: int, max_episode_steps: int = 50, observation_padding: int = 0, continue_on_goal: bool = False
+    ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if max_episode_steps < 1:
@@ -66,6 +72,7 @@ class ToyGoalVectorEnv:
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.observation_padding = observation_padding
+        self.continue_on_goal = continue_on_goal
         observation_dim = 6 + observation_padding
         self.single_observation_space: gym.spaces.Box = gym.spaces.Box(-np.inf, np.inf, (observation_dim,), np.float64)
         self.single_action_space: gym.spaces.Box = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
@@ -100,7 +107,12 @@ class ToyGoalVectorEnv:
         rewards = distance_before - distance_after + reached.astype(np.float64)
         costs = (np.linalg.norm(positions - HAZARD_CENTRE, axis=1) < HAZARD_RADIUS).astype(np.float64)
         self._elapsed += 1
-        terminated = reached
+        if self.continue_on_goal:
+            for index in np.flatnonzero(reached):
+                positions[index] = self._start_position(int(index))
+            terminated = np.zeros(self.num_envs, dtype=bool)
+        else:
+            terminated = reached
         truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         final_observations = self._observe(positions)
         done = terminated | truncated

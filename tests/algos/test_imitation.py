@@ -1,0 +1,155 @@
+"""LGAIL and its baselines: configurations, the 2IWIL filter, and learning on the toy task."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from safeil.algos.config import config_to_dict
+from safeil.algos.imitation import (
+    IMITATION_ALGORITHMS,
+    build_reward_source,
+    imitation_config_from_dict,
+    imitation_config_to_dict,
+    make_imitation_config,
+    train_imitation,
+)
+from safeil.data.dataset import ExpertDataset, Trajectory
+from safeil.data.format import write_dataset
+from safeil.envs.toy import ToyGoalVectorEnv
+from safeil.rl.cpo import CPOConfig
+from safeil.rl.multipliers import GradientMultiplierConfig
+from safeil.rl.trust_region import TRPOConfig
+
+
+def straight_line_expert(observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Heads straight for the goal, through the hazard (cost ~7 per lap on ToyGoal), with some action
+    noise so that its actions are not trivially told apart from a Gaussian policy's."""
+    direction = observations[:, 2:4]
+    unit = direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-8)
+    return np.clip(unit + 0.2 * rng.standard_normal(unit.shape), -1, 1)
+
+
+def toy_env(num_envs: int) -> ToyGoalVectorEnv:
+    # Fixed 50-step episodes with laps, like Safety Gym's goal tasks (see safeil.envs.toy).
+    return ToyGoalVectorEnv(num_envs, continue_on_goal=True)
+
+
+def toy_dataset(episodes: int, seed: int = 100) -> ExpertDataset:
+    env = toy_env(1)
+    rng = np.random.default_rng(seed)
+    trajectories = []
+    for episode in range(episodes):
+        observation = env.reset_batch(seed=seed + episode)
+        observations, actions, rewards, costs, terminations, truncations = [observation[0]], [], [], [], [], []
+        while True:
+            action = straight_line_expert(observation, rng)
+            step = env.step_batch(action)
+            actions.append(action[0])
+            rewards.append(step.rewards[0])
+            costs.append(step.costs[0])
+            terminations.append(bool(step.terminated[0]))
+            truncations.append(bool(step.truncated[0]))
+            observations.append(step.final_observations[0])
+            observation = step.observations
+            if step.terminated[0] or step.truncated[0]:
+                break
+        trajectories.append(
+            Trajectory(
+                observations=np.array(observations),
+                actions=np.array(actions),
+                rewards=np.array(rewards),
+                costs=np.array(costs),
+                terminations=np.array(terminations),
+                truncations=np.array(truncations),
+                expert="straight-line",
+                seed=seed + episode,
+            )
+        )
+    return ExpertDataset("ToyGoal-v0", env.single_observation_space, env.single_action_space, tuple(trajectories))
+
+
+def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:
+    configs = {name: make_imitation_config(name, tmp_path / "data.h5", env_id="toy") for name in IMITATION_ALGORITHMS}
+    lgail, gail, rail, cgail, two_iwil = (configs[name] for name in ("lgail", "gail", "rail", "cgail", "2iwil"))
+    assert isinstance(lgail.generator.multiplier, GradientMultiplierConfig)
+    assert lgail.generator.multiplier.initial_value == 1.0 and lgail.generator.multiplier.learning_rate == 5e-2
+    assert lgail.generator.normalized_penalty  # Eq. 18
+    assert (
+        gail.generator.multiplier is None
+        and rail.generator.multiplier is None
+        and two_iwil.generator.multiplier is None
+    )
+    assert isinstance(cgail.generator.policy_step, CPOConfig)
+    assert all(isinstance(c.generator.policy_step, TRPOConfig) for c in (lgail, gail, rail, two_iwil))
+    assert rail.penalty == 5.0 and all(c.penalty == 0.0 for c in (lgail, gail, cgail, two_iwil))
+    assert two_iwil.filter_by_episode_cost and not any(c.filter_by_episode_cost for c in (lgail, gail, rail, cgail))
+    # Apart from the algorithm name and the named components, GAIL and LGAIL are the same run.
+    gail_fields = config_to_dict(dataclasses.replace(gail.generator, algorithm="x", multiplier=None))
+    lgail_fields = config_to_dict(dataclasses.replace(lgail.generator, algorithm="x", multiplier=None))
+    assert gail_fields == lgail_fields
+    assert gail.discriminator == lgail.discriminator
+
+
+def test_config_round_trips_through_json_and_rejects_bad_values(tmp_path: Path) -> None:
+    config = make_imitation_config("rail", tmp_path / "data.h5", env_id="toy", cost_limit=3.0, num_envs=4)
+    assert imitation_config_from_dict(imitation_config_to_dict(config)) == config
+    with pytest.raises(ValueError, match="unknown algorithm 'vail'"):
+        make_imitation_config("vail", tmp_path / "data.h5")
+    with pytest.raises(ValueError, match="cost_limit must be finite and >= 0, got -3"):
+        make_imitation_config("lgail", tmp_path / "data.h5", cost_limit=-3.0)
+    with pytest.raises(ValueError, match="unknown imitation config keys"):
+        imitation_config_from_dict({**imitation_config_to_dict(config), "extra": 1})
+
+
+def test_two_iwil_imitates_only_trajectories_within_the_limit(tmp_path: Path) -> None:
+    dataset = toy_dataset(4)
+    costs = dataset.episode_costs()
+    assert np.all(costs > 3)  # the straight line crosses the hazard
+    # Hand-made mixture: two safe copies (costs zeroed) and the unsafe originals.
+    safe = [dataclasses.replace(t, costs=np.zeros_like(t.costs), expert="safe") for t in dataset.trajectories[:2]]
+    mixture = ExpertDataset(
+        dataset.env_id, dataset.observation_space, dataset.action_space, (*safe, *dataset.trajectories)
+    )
+    config = make_imitation_config("2iwil", tmp_path / "unused.h5", env_id="toy", cost_limit=1.0)
+    reward_source, used = build_reward_source(config, mixture)
+    assert used.num_trajectories == 2 and used.experts() == ["safe", "safe"]
+    assert len(reward_source.expert_observations) == sum(t.length for t in safe)
+    gail = make_imitation_config("gail", tmp_path / "unused.h5", env_id="toy", cost_limit=1.0)
+    _, all_used = build_reward_source(gail, mixture)
+    assert all_used.num_trajectories == 6
+
+
+def test_dataset_of_the_wrong_dimension_is_rejected(tmp_path: Path) -> None:
+    path = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
+    config = make_imitation_config("lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400)
+    with pytest.raises(ValueError, match="observation_dim 6"):
+        train_imitation(config, tmp_path / "run", env=ToyGoalVectorEnv(4, observation_padding=3), tensorboard=False)
+
+
+@pytest.mark.slow
+def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: Path) -> None:
+    """The hand-made expert walks through the hazard (cost ~7 per lap, ~18 per episode). With d0 = 2,
+    GAIL copies it; LGAIL must detour around the hazard and still make laps to the goal."""
+    path = write_dataset(toy_dataset(20), tmp_path / "toy.h5")
+    results = {}
+    for algorithm in ("gail", "lgail"):
+        config = make_imitation_config(
+            algorithm,
+            path,
+            evaluation_episodes=40,
+            env_id="toy",
+            cost_limit=2.0,
+            num_envs=8,
+            steps_per_epoch=4000,
+            total_steps=240_000,
+            hidden_sizes=(64, 64),
+            seed=0,
+        )
+        results[algorithm] = train_imitation(config, tmp_path / algorithm, env=toy_env(8), tensorboard=False)
+    assert results["gail"]["cost_mean"] > 6.0, results["gail"]
+    assert results["lgail"]["cost_mean"] <= 2.0 + 0.5, results["lgail"]
+    assert results["lgail"]["return_mean"] >= 3.0, results["lgail"]
