@@ -34,10 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from threadpoolctl import threadpool_limits
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        # Our matrices are small (batches of tens of observations): multi-threaded BLAS only adds
+        # overhead, and under load its spinning threads made rollouts 30x slower (measured).
+        with threadpool_limits(limits=1, user_api="blas"):
+            return int(args.handler(args) or 0)
     except (ValueError, FileNotFoundError, KeyError) as error:
         print(f"safeil {args.command}: error: {error}", file=sys.stderr)
         return 2
