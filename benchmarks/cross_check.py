@@ -1,7 +1,7 @@
 """Does a policy behave the same on safeil's task and on the reference Safety-Gymnasium task?
 
 Runs the same policy (the scripted goal-seeker of ``safeil demo``, or a portable ``.npz`` policy
-exported by ``safeil.rl.export``) for the same episode seeds on both implementations and prints the
+exported by ``safeil.algos.policy_files``) for the same episode seeds on both implementations and prints the
 return and cost of each, with their means and the per-seed differences. The reference runs in a
 subprocess under ``--reference-python`` (see benchmarks/reference_data/README.md)::
 
@@ -25,7 +25,7 @@ WORKER = Path(__file__).with_name("reference_worker.py")
 
 
 def portable_policy(path: Path):  # type: ignore[no-untyped-def]
-    from safeil.rl.export import load_portable_policy
+    from safeil.algos.policy_files import load_portable_policy
 
     return load_portable_policy(path)
 

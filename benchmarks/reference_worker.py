@@ -278,7 +278,7 @@ def cmd_layout(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _load_portable_policy(path: str) -> Any:
-    """A policy exported by safeil (``safeil.rl.export.export_portable_policy``) as a numpy closure.
+    """A policy exported by safeil (``safeil.algos.policy_files.export_portable_policy``) as a numpy closure.
 
     Keys: ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon``, ``weight{i}`` ([in, out]),
     ``bias{i}``, ``activation`` (0-d unicode). The mean action is used (deterministic).

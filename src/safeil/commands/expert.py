@@ -56,6 +56,20 @@ def register(subparsers: Any) -> None:
     train.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
     train.set_defaults(handler=run_train)
 
+    export = expert_commands.add_parser(
+        "export",
+        help="write a run's policy as a slim checkpoint (for safeil eval / data collect) or a portable .npz",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    export.add_argument("run", type=Path, help="run directory or checkpoint")
+    export.add_argument("--out", type=Path, required=True, help="output file")
+    export.add_argument(
+        "--portable",
+        action="store_true",
+        help="write a numpy .npz of the mean-action policy (runs without torch or safeil, e.g. on the reference)",
+    )
+    export.set_defaults(handler=run_export)
+
 
 def _cost_limit(args: argparse.Namespace) -> float:
     if args.cost_limit is not None:
@@ -103,6 +117,14 @@ def run_train(args: argparse.Namespace) -> int:
     finally:
         env.close()
     print(f"run directory: {out}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from safeil.algos.policy_files import export_policy, export_portable_policy
+
+    written = export_portable_policy(args.run, args.out) if args.portable else export_policy(args.run, args.out)
+    print(f"wrote {written} ({written.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 
