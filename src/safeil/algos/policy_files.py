@@ -55,7 +55,7 @@ def export_portable_policy(run_or_checkpoint: str | Path, out: str | Path) -> Pa
 
     arrays["activation"] = np.array(json.loads(state["metadata"]["config"])["activation"])
     buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
+    np.savez(buffer, **arrays)  # type: ignore[arg-type]
     out = Path(out)
     atomic_write_bytes(out, lambda handle: handle.write(buffer.getvalue()))
     return out

@@ -1,0 +1,48 @@
+"""Expert datasets: the on-disk format, collection from expert policies, merging, Minari interchange.
+
+* :mod:`safeil.data.dataset`: :class:`Trajectory`, :class:`ExpertDataset`, merging and the 2IWIL filter;
+* :mod:`safeil.data.format`: the HDF5 format (``docs/data_format.md``), :func:`write_dataset`, :func:`read_dataset`;
+* :mod:`safeil.data.collect`: sampling an expert until the safe/unsafe quotas are met;
+* :mod:`safeil.data.recipes`: the shipped mixture recipes (PointGoal1: 3 experts x (10 safe + 5 unsafe));
+* :mod:`safeil.data.minari_io`: export to / import from Minari (optional extra);
+* :mod:`safeil.data.errors`: one :class:`DatasetError` subclass per kind of problem.
+"""
+
+from safeil.data.dataset import ExpertDataset, Trajectory, filter_by_episode_cost, merge_datasets
+from safeil.data.errors import (
+    BoundsError,
+    ChecksumError,
+    DatasetError,
+    EmptyDatasetError,
+    EnvironmentMismatchError,
+    LengthError,
+    MetadataError,
+    NonFiniteError,
+    SchemaError,
+    ShapeError,
+    TruncatedFileError,
+    UnreadableFileError,
+)
+from safeil.data.format import FORMAT_VERSION, read_dataset, write_dataset
+
+__all__ = [
+    "FORMAT_VERSION",
+    "BoundsError",
+    "ChecksumError",
+    "DatasetError",
+    "EmptyDatasetError",
+    "EnvironmentMismatchError",
+    "ExpertDataset",
+    "LengthError",
+    "MetadataError",
+    "NonFiniteError",
+    "SchemaError",
+    "ShapeError",
+    "Trajectory",
+    "TruncatedFileError",
+    "UnreadableFileError",
+    "filter_by_episode_cost",
+    "merge_datasets",
+    "read_dataset",
+    "write_dataset",
+]
