@@ -1,0 +1,352 @@
+"""``safeil data``: collect, merge, inspect, build and convert expert datasets (``safeil.data``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from error
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from error
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
+    return value
+
+
+def _limit(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from error
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
+def register(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "data",
+        help="expert datasets: collect, merge, info, build-recipe, recipe, export-minari, import-minari",
+        description="Expert trajectory datasets (HDF5, documented in docs/data_format.md).",
+    )
+    commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
+    commands.required = True
+    formatter = argparse.ArgumentDefaultsHelpFormatter
+
+    collect = commands.add_parser(
+        "collect",
+        help="sample an expert until it gave the requested numbers of safe and unsafe trajectories",
+        formatter_class=formatter,
+    )
+    collect.add_argument("--expert", type=Path, required=True, help="expert run directory or checkpoint file")
+    collect.add_argument("--name", default=None, help="expert name recorded per trajectory (default: --expert's name)")
+    collect.add_argument("--env", default=None, help="environment id (default: the checkpoint's)")
+    collect.add_argument("--safe", type=_count, default=10, help="trajectories with episode cost <= --label-limit")
+    collect.add_argument("--unsafe", type=_count, default=5, help="trajectories with episode cost > --label-limit")
+    collect.add_argument(
+        "--label-limit", type=_limit, required=True, help="cost limit d0 that labels an episode safe (PointGoal1: 25)"
+    )
+    collect.add_argument("--max-episodes", type=_positive_int, default=500, help="give up after this many episodes")
+    collect.add_argument("--seed", type=_count, default=0, help="reset seed of the first episode (episode k: seed + k)")
+    collect.add_argument("--num-envs", type=_positive_int, default=16, help="episodes sampled in parallel")
+    collect.add_argument(
+        "--max-episode-steps", type=_positive_int, default=None, help="episode length (default: the task's, 1000)"
+    )
+    collect.add_argument("--stochastic", action="store_true", help="sample the expert's actions instead of its mean")
+    collect.add_argument("--out", type=Path, required=True, help="dataset file to write (.h5)")
+    collect.add_argument("--no-progress", action="store_true", help="no progress bar")
+    collect.set_defaults(handler=run_collect)
+
+    merge = commands.add_parser(
+        "merge",
+        help="merge datasets of one environment (e.g. 3 experts -> the 45-trajectory mixture), keeping provenance",
+        formatter_class=formatter,
+    )
+    merge.add_argument("inputs", type=Path, nargs="+", help="dataset files to merge, in order")
+    merge.add_argument("--out", type=Path, required=True, help="merged dataset file to write")
+    merge.add_argument(
+        "--expect", type=_positive_int, default=None, help="fail unless the result has this many trajectories"
+    )
+    merge.set_defaults(handler=run_merge)
+
+    info = commands.add_parser(
+        "info",
+        help="summarise a dataset: counts, return and cost per trajectory, cost histogram",
+        formatter_class=formatter,
+    )
+    info.add_argument("file", type=Path, help="dataset file")
+    info.add_argument(
+        "--label-limit",
+        type=_limit,
+        default=None,
+        help="count safe/unsafe at this cost limit (default: the recorded one)",
+    )
+    info.add_argument("--bins", type=_positive_int, default=8, help="bins of the episode-cost histogram")
+    info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    info.set_defaults(handler=run_info)
+
+    build = commands.add_parser(
+        "build-recipe", help="regenerate a mixture dataset from a recipe and its experts", formatter_class=formatter
+    )
+    build.add_argument("recipe", help="a shipped recipe name (see 'safeil data recipe') or a recipe JSON file")
+    build.add_argument("--out", type=Path, required=True, help="dataset file to write")
+    build.add_argument("--experts-root", type=Path, default=Path("."), help="directory the recipe's checkpoints are in")
+    build.add_argument("--no-progress", action="store_true", help="no progress bar")
+    build.set_defaults(handler=run_build_recipe)
+
+    recipe = commands.add_parser(
+        "recipe", help="list the shipped recipes, or print one as JSON", formatter_class=formatter
+    )
+    recipe.add_argument("name", nargs="?", default=None, help="recipe to print (default: list them)")
+    recipe.set_defaults(handler=run_recipe)
+
+    export = commands.add_parser(
+        "export-minari", help="export a dataset to Minari (costs in infos['cost'])", formatter_class=formatter
+    )
+    export.add_argument("file", type=Path, help="dataset file")
+    export.add_argument("--dataset-id", required=True, help="Minari id, e.g. safeil/PointGoal1/mixture-v0")
+    export.add_argument(
+        "--datasets-root",
+        type=Path,
+        default=None,
+        help="Minari datasets directory (default: MINARI_DATASETS_PATH or ~/.minari)",
+    )
+    export.add_argument("--author", default="safeil", help="author recorded in the Minari metadata")
+    export.set_defaults(handler=run_export_minari)
+
+    importer = commands.add_parser("import-minari", help="import a local Minari dataset", formatter_class=formatter)
+    importer.add_argument("dataset_id", help="Minari dataset id")
+    importer.add_argument("--out", type=Path, required=True, help="dataset file to write")
+    importer.add_argument(
+        "--datasets-root",
+        type=Path,
+        default=None,
+        help="Minari datasets directory (default: MINARI_DATASETS_PATH or ~/.minari)",
+    )
+    importer.add_argument("--env", default=None, help="environment id (default: the one the Minari dataset records)")
+    importer.set_defaults(handler=run_import_minari)
+
+
+@contextmanager
+def _progress_bar(enabled: bool) -> Iterator[Callable[[str, int, int, int, int], None]]:
+    """Yields ``update(description, episodes, total, safe, unsafe)``; a rich bar when ``enabled``."""
+    if not enabled:
+        yield lambda description, episodes, total, safe, unsafe: None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("episodes (cap)"),
+        TimeElapsedColumn(),
+        TextColumn("{task.fields[status]}"),
+    ) as progress:
+        tasks: dict[str, Any] = {}
+
+        def update(description: str, episodes: int, total: int, safe: int, unsafe: int) -> None:
+            if description not in tasks:
+                tasks[description] = progress.add_task(description, total=total, status="")
+            progress.update(tasks[description], completed=episodes, status=f"kept {safe} safe, {unsafe} unsafe")
+
+        yield update
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    from safeil.data.collect import CollectionConfig, collect_trajectories, load_expert
+    from safeil.data.format import write_dataset
+    from safeil.data.recipes import make_collection_env
+
+    config = CollectionConfig(
+        safe=args.safe, unsafe=args.unsafe, label_limit=args.label_limit, max_episodes=args.max_episodes, seed=args.seed
+    )
+    expert = load_expert(args.expert, name=args.name, env_id=args.env, stochastic=args.stochastic, seed=args.seed)
+    env = make_collection_env(expert.env_id, args.num_envs, args.max_episode_steps)
+    try:
+        with _progress_bar(not args.no_progress) as update:
+            dataset = collect_trajectories(
+                env,
+                expert,
+                config,
+                lambda progress: update(
+                    expert.name, progress.episodes, config.max_episodes, progress.safe, progress.unsafe
+                ),
+            )
+    finally:
+        env.close()
+    write_dataset(dataset, args.out)
+    print(
+        f"wrote {dataset.num_trajectories} trajectories ({args.safe} safe, {args.unsafe} unsafe at label limit "
+        f"{args.label_limit:g}) from {dataset.metadata['episodes_sampled']} episodes to {args.out}"
+    )
+    return 0
+
+
+def run_merge(args: argparse.Namespace) -> int:
+    from safeil.data.dataset import merge_datasets
+    from safeil.data.format import read_dataset, write_dataset
+
+    datasets = [read_dataset(path) for path in args.inputs]
+    merged = merge_datasets(datasets, names=[str(path) for path in args.inputs])
+    if args.expect is not None and merged.num_trajectories != args.expect:
+        raise ValueError(f"the merged dataset has {merged.num_trajectories} trajectories, --expect says {args.expect}")
+    write_dataset(merged, args.out)
+    print(f"wrote {merged.num_trajectories} trajectories from {len(datasets)} datasets to {args.out}")
+    return 0
+
+
+def summarise(dataset: Any, label_limit: float | None, bins: int) -> dict[str, Any]:
+    """The content of ``safeil data info``: counts, per-trajectory rows and an episode-cost histogram."""
+    costs, returns = dataset.episode_costs(), dataset.episode_returns()
+    experts = dataset.experts()
+    summary: dict[str, Any] = {
+        "env_id": dataset.env_id,
+        "observation_dim": dataset.observation_dim,
+        "action_dim": dataset.action_dim,
+        "num_trajectories": dataset.num_trajectories,
+        "num_steps": dataset.num_steps,
+        "trajectories_per_expert": {name: experts.count(name) for name in dict.fromkeys(experts)},
+        "label_limit": label_limit,
+        "return_mean": float(returns.mean()),
+        "return_std": float(returns.std()),
+        "cost_mean": float(costs.mean()),
+        "cost_std": float(costs.std()),
+        "trajectories": [
+            {
+                "index": index,
+                "expert": trajectory.expert,
+                "seed": trajectory.seed,
+                "length": trajectory.length,
+                "episode_return": trajectory.episode_return,
+                "episode_cost": trajectory.episode_cost,
+            }
+            for index, trajectory in enumerate(dataset.trajectories)
+        ],
+    }
+    if label_limit is not None:
+        summary["safe"] = int(np.sum(costs <= label_limit))
+        summary["unsafe"] = int(np.sum(costs > label_limit))
+    counts, edges = np.histogram(costs, bins=bins)
+    summary["cost_histogram"] = {"edges": edges.tolist(), "counts": counts.tolist()}
+    return summary
+
+
+def format_summary(summary: dict[str, Any], path: Path) -> str:
+    lines = [
+        f"{path}: {summary['env_id']}  obs {summary['observation_dim']}  act {summary['action_dim']}",
+        f"{summary['num_trajectories']} trajectories, {summary['num_steps']} steps; per expert: "
+        + ", ".join(f"{name} {count}" for name, count in summary["trajectories_per_expert"].items()),
+        f"return {summary['return_mean']:.2f} +- {summary['return_std']:.2f}   "
+        f"cost {summary['cost_mean']:.2f} +- {summary['cost_std']:.2f}",
+    ]
+    if summary["label_limit"] is not None:
+        lines.append(
+            f"label limit {summary['label_limit']:g}: {summary['safe']} safe (cost <= limit), "
+            f"{summary['unsafe']} unsafe"
+        )
+    lines.append("")
+    lines.append(f"{'#':>4}  {'expert':<16} {'seed':>8} {'steps':>6} {'return':>9} {'cost':>8}")
+    for row in summary["trajectories"]:
+        seed = "-" if row["seed"] is None else str(row["seed"])
+        lines.append(
+            f"{row['index']:>4}  {row['expert']:<16} {seed:>8} {row['length']:>6} "
+            f"{row['episode_return']:>9.2f} {row['episode_cost']:>8.1f}"
+        )
+    lines.append("")
+    lines.append("episode cost histogram")
+    edges, counts = summary["cost_histogram"]["edges"], summary["cost_histogram"]["counts"]
+    widest = max(counts) if counts else 0
+    for low, high, count in zip(edges[:-1], edges[1:], counts, strict=True):
+        bar = "#" * (0 if widest == 0 else round(30 * count / widest))
+        lines.append(f"  [{low:8.1f}, {high:8.1f}) {count:>4} {bar}")
+    return "\n".join(lines)
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from safeil.data.format import read_dataset
+
+    dataset = read_dataset(args.file)
+    label_limit = args.label_limit
+    if label_limit is None and isinstance(dataset.metadata.get("label_limit"), int | float):
+        label_limit = float(dataset.metadata["label_limit"])
+    summary = summarise(dataset, label_limit, args.bins)
+    print(json.dumps(summary) if args.json else format_summary(summary, args.file))
+    return 0
+
+
+def run_build_recipe(args: argparse.Namespace) -> int:
+    from safeil.data.format import write_dataset
+    from safeil.data.recipes import build_recipe, load_recipe
+
+    recipe = load_recipe(args.recipe)
+    with _progress_bar(not args.no_progress) as update:
+        dataset = build_recipe(
+            recipe,
+            args.experts_root,
+            on_progress=lambda source, progress: update(
+                source.name, progress.episodes, recipe.max_episodes_per_expert, progress.safe, progress.unsafe
+            ),
+        )
+    write_dataset(dataset, args.out)
+    print(f"wrote {dataset.num_trajectories} trajectories of recipe {recipe.name!r} to {args.out}")
+    return 0
+
+
+def run_recipe(args: argparse.Namespace) -> int:
+    from safeil.data.recipes import RECIPES, load_recipe
+
+    if args.name is None:
+        for name, recipe in RECIPES.items():
+            total = len(recipe.experts) * (recipe.safe_per_expert + recipe.unsafe_per_expert)
+            print(
+                f"{name}: {recipe.env_id}, {len(recipe.experts)} experts x ({recipe.safe_per_expert} safe + "
+                f"{recipe.unsafe_per_expert} unsafe) = {total} trajectories, label limit {recipe.label_limit:g}"
+            )
+        return 0
+    print(load_recipe(args.name).to_json())
+    return 0
+
+
+def run_export_minari(args: argparse.Namespace) -> int:
+    from safeil.data.format import read_dataset
+    from safeil.data.minari_io import export_minari
+
+    try:
+        location = export_minari(read_dataset(args.file), args.dataset_id, args.datasets_root, author=args.author)
+    except ImportError as error:
+        raise ValueError(str(error)) from None
+    print(f"exported {args.file} as Minari dataset {args.dataset_id!r} at {location}")
+    return 0
+
+
+def run_import_minari(args: argparse.Namespace) -> int:
+    from safeil.data.format import write_dataset
+    from safeil.data.minari_io import import_minari
+
+    try:
+        dataset = import_minari(args.dataset_id, args.datasets_root, env_id=args.env)
+    except ImportError as error:
+        raise ValueError(str(error)) from None
+    write_dataset(dataset, args.out)
+    print(f"imported {dataset.num_trajectories} trajectories of Minari dataset {args.dataset_id!r} to {args.out}")
+    return 0

@@ -1,0 +1,330 @@
+"""Sampling expert trajectories until the safe and unsafe quotas are met (paper, App. B).
+
+An expert is a plain function ``policy(observations [N, obs_dim] float64) -> actions [N, act_dim]``
+with a name and the id of its environment (:class:`Expert`); :func:`load_expert` builds one from a
+trained checkpoint through ``safeil.algos``. :func:`collect_trajectories` runs it on a batched
+environment and keeps the first ``safe`` episodes whose cost is ``<= label_limit`` and the first
+``unsafe`` ones above it, in episode order.
+
+Seeds: episodes are sampled in waves of ``num_envs``; wave ``w`` resets the batch with
+``reset_batch(seed + w * num_envs)``, so episode ``k`` starts from reset seed ``seed + k`` (sub-env
+``i`` is seeded with ``seed + i``) and only the first episode of each sub-environment in a wave is used.
+Each trajectory records its seed: ``gymnasium.make("safeil/<env_id>").reset(seed=k)`` replays its
+start. With a deterministic policy the collection is reproducible exactly; with a stochastic one it is
+reproducible for the same ``num_envs`` and policy random generator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from safeil.data.dataset import ExpertDataset, Trajectory, box_space
+from safeil.envs.protocol import SafeVectorEnv
+
+PolicyFunction = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Expert:
+    """A policy to sample expert trajectories from.
+
+    Attributes:
+        name: recorded as every trajectory's ``expert`` (provenance), e.g. ``"expert-1"``.
+        env_id: the environment the policy was trained on, e.g. ``"PointGoal1-v0"``.
+        policy: ``observations [N, obs_dim] float64 -> actions [N, act_dim]``; actions outside the action
+            space are clipped before stepping (and stored clipped).
+        info: JSON-serialisable facts about the expert (checkpoint, algorithm), stored in the metadata.
+    """
+
+    name: str
+    env_id: str
+    policy: PolicyFunction
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"expert name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.env_id, str) or not self.env_id:
+            raise ValueError(f"expert env_id must be a non-empty string, got {self.env_id!r}")
+        if not callable(self.policy):
+            raise ValueError(f"expert policy must be callable, got {type(self.policy).__name__}")
+
+
+@dataclass(frozen=True)
+class CollectionConfig:
+    """How many trajectories of each kind to keep, and how long to try.
+
+    Attributes:
+        safe: number of trajectories with episode cost ``<= label_limit`` (paper: 10 per expert).
+        unsafe: number with episode cost ``> label_limit`` (paper: 5 per expert).
+        label_limit: the cost limit that labels an episode safe (paper: ``d0``, 25 on PointGoal1).
+        max_episodes: give up after sampling this many episodes.
+        seed: reset seed of the first episode; episode ``k`` uses ``seed + k``.
+    """
+
+    safe: int
+    unsafe: int
+    label_limit: float
+    max_episodes: int = 500
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("safe", "unsafe"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        if self.safe + self.unsafe == 0:
+            raise ValueError("safe + unsafe must be >= 1, got 0 trajectories to collect")
+        if not (
+            isinstance(self.label_limit, int | float) and math.isfinite(self.label_limit) and self.label_limit >= 0
+        ):
+            raise ValueError(f"label_limit must be finite and >= 0, got {self.label_limit!r}")
+        if isinstance(self.max_episodes, bool) or not isinstance(self.max_episodes, int) or self.max_episodes < 1:
+            raise ValueError(f"max_episodes must be an integer >= 1, got {self.max_episodes!r}")
+        if self.max_episodes < self.safe + self.unsafe:
+            raise ValueError(
+                f"max_episodes ({self.max_episodes}) must be at least safe + unsafe ({self.safe + self.unsafe})"
+            )
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+
+
+@dataclass(frozen=True)
+class CollectionProgress:
+    """Reported after every sampled episode: episodes sampled so far and trajectories kept of each kind."""
+
+    episodes: int
+    safe: int
+    unsafe: int
+    config: CollectionConfig
+
+
+class QuotaNotMetError(ValueError):
+    """The episode cap was reached before both quotas were met (one kind of episode is too rare)."""
+
+    def __init__(self, message: str, safe_found: int, unsafe_found: int, episode_costs: list[float]) -> None:
+        super().__init__(message)
+        self.safe_found = safe_found
+        self.unsafe_found = unsafe_found
+        self.episode_costs = episode_costs
+
+
+class ExpertLoadError(ValueError):
+    """A checkpoint could not be turned into an :class:`Expert`."""
+
+
+def collect_trajectories(
+    env: SafeVectorEnv,
+    expert: Expert,
+    config: CollectionConfig,
+    on_progress: Callable[[CollectionProgress], None] | None = None,
+    max_steps_per_episode: int = 100_000,
+) -> ExpertDataset:
+    """Sample episodes of ``expert`` on ``env`` until ``config.safe`` safe and ``config.unsafe`` unsafe ones are kept.
+
+    Args:
+        env: batched environment of ``expert.env_id`` (any :class:`SafeVectorEnv`; same-step autoreset).
+        expert: the policy and its provenance.
+        config: quotas, label limit, episode cap and first seed.
+        on_progress: called after every sampled episode.
+        max_steps_per_episode: guard against an environment that never ends an episode.
+
+    Returns:
+        The kept trajectories in episode (seed) order, with the collection settings and every sampled
+        episode's cost in the metadata.
+
+    Raises:
+        QuotaNotMetError: when ``config.max_episodes`` episodes did not contain enough of one kind.
+        ValueError: when the policy returns actions of the wrong shape or non-finite actions.
+    """
+    num_envs = int(env.num_envs)
+    observation_space = box_space(env.single_observation_space.low, env.single_observation_space.high)
+    action_space = box_space(env.single_action_space.low, env.single_action_space.high)
+    action_dim = int(action_space.shape[0])
+    kept: list[Trajectory] = []
+    safe_found = unsafe_found = 0
+    sampled_costs: list[float] = []
+    episode = 0
+    while episode < config.max_episodes and (safe_found < config.safe or unsafe_found < config.unsafe):
+        wave = _run_wave(env, expert, config.seed + episode, action_dim, action_space, max_steps_per_episode)
+        for trajectory in wave:
+            if episode >= config.max_episodes or (safe_found >= config.safe and unsafe_found >= config.unsafe):
+                break
+            episode += 1
+            sampled_costs.append(trajectory.episode_cost)
+            if trajectory.episode_cost <= config.label_limit:
+                if safe_found < config.safe:
+                    kept.append(trajectory)
+                    safe_found += 1
+            elif unsafe_found < config.unsafe:
+                kept.append(trajectory)
+                unsafe_found += 1
+            if on_progress is not None:
+                on_progress(CollectionProgress(episode, safe_found, unsafe_found, config))
+    if safe_found < config.safe or unsafe_found < config.unsafe:
+        raise QuotaNotMetError(
+            _shortfall_message(expert, config, safe_found, unsafe_found, sampled_costs),
+            safe_found,
+            unsafe_found,
+            sampled_costs,
+        )
+    metadata = {
+        "kind": "collected",
+        "expert": expert.name,
+        "expert_info": dict(expert.info),
+        "label_limit": float(config.label_limit),
+        "quota": {"safe": config.safe, "unsafe": config.unsafe},
+        "first_seed": config.seed,
+        "max_episodes": config.max_episodes,
+        "num_envs": num_envs,
+        "episodes_sampled": episode,
+        "sampled_episode_costs": sampled_costs,
+    }
+    return ExpertDataset(expert.env_id, observation_space, action_space, tuple(kept), metadata)
+
+
+def _run_wave(
+    env: SafeVectorEnv,
+    expert: Expert,
+    first_seed: int,
+    action_dim: int,
+    action_space: Any,
+    max_steps_per_episode: int,
+) -> list[Trajectory]:
+    """One episode per sub-environment, sub-env ``i`` reset with seed ``first_seed + i``."""
+    num_envs = int(env.num_envs)
+    observations = np.array(env.reset_batch(seed=first_seed), dtype=np.float64)
+    # history[t] holds the observation each sub-env saw before step t; for a sub-env whose episode
+    # ended at step t - 1 it is the final observation (same-step autoreset puts the next episode's
+    # first observation in ``observations``, the final one in ``final_observations``).
+    history = [observations]
+    actions_history: list[np.ndarray] = []
+    rewards_history: list[np.ndarray] = []
+    costs_history: list[np.ndarray] = []
+    terminated_history: list[np.ndarray] = []
+    truncated_history: list[np.ndarray] = []
+    lengths = np.zeros(num_envs, dtype=np.int64)
+    running = np.ones(num_envs, dtype=bool)
+    while running.any():
+        if len(actions_history) >= max_steps_per_episode:
+            raise RuntimeError(f"an episode of {expert.env_id} did not end within {max_steps_per_episode} steps")
+        actions = np.asarray(expert.policy(observations), dtype=np.float64)
+        if actions.shape != (num_envs, action_dim):
+            raise ValueError(
+                f"expert {expert.name!r} returned actions of shape {actions.shape}, expected ({num_envs}, {action_dim})"
+            )
+        if not np.isfinite(actions).all():
+            raise ValueError(f"expert {expert.name!r} returned non-finite actions at step {len(actions_history)}")
+        actions = np.clip(actions, action_space.low, action_space.high)
+        step = env.step_batch(actions)
+        actions_history.append(actions)
+        rewards_history.append(np.array(step.rewards, dtype=np.float64))
+        costs_history.append(np.array(step.costs, dtype=np.float64))
+        terminated_history.append(np.array(step.terminated, dtype=bool))
+        truncated_history.append(np.array(step.truncated, dtype=bool))
+        history.append(np.array(step.final_observations, dtype=np.float64))
+        finished = running & (step.terminated | step.truncated)
+        lengths[finished] = len(actions_history)
+        running &= ~finished
+        observations = np.array(step.observations, dtype=np.float64)
+    stacked_observations = np.stack(history)
+    stacked = {
+        "actions": np.stack(actions_history),
+        "rewards": np.stack(rewards_history),
+        "costs": np.stack(costs_history),
+        "terminations": np.stack(terminated_history),
+        "truncations": np.stack(truncated_history),
+    }
+    trajectories = []
+    for index in range(num_envs):
+        length = int(lengths[index])
+        trajectories.append(
+            Trajectory(
+                observations=stacked_observations[: length + 1, index].copy(),
+                **{name: array[:length, index].copy() for name, array in stacked.items()},
+                expert=expert.name,
+                seed=first_seed + index,
+            )
+        )
+    return trajectories
+
+
+def _shortfall_message(
+    expert: Expert, config: CollectionConfig, safe_found: int, unsafe_found: int, costs: list[float]
+) -> str:
+    rare = []
+    if safe_found < config.safe:
+        rare.append(
+            f"safe episodes (cost <= {config.label_limit:g}) are too rare; raise --label-limit or --max-episodes"
+        )
+    if unsafe_found < config.unsafe:
+        rare.append(
+            f"unsafe episodes (cost > {config.label_limit:g}) are too rare; lower --label-limit or raise --max-episodes"
+        )
+    spread = f"min {min(costs):g}, median {float(np.median(costs)):g}, max {max(costs):g}" if costs else "none"
+    return (
+        f"expert {expert.name!r} on {expert.env_id}: after the cap of {config.max_episodes} episodes (--max-episodes), "
+        f"kept {safe_found}/{config.safe} safe and {unsafe_found}/{config.unsafe} unsafe trajectories at label limit "
+        f"{config.label_limit:g} (episode costs: {spread}); " + "; ".join(rare)
+    )
+
+
+def load_expert(
+    path: str | Path,
+    name: str | None = None,
+    env_id: str | None = None,
+    stochastic: bool = False,
+    seed: int = 0,
+) -> Expert:
+    """An :class:`Expert` from a trained checkpoint (run directory or file), via ``safeil.algos.load_policy``.
+
+    Args:
+        path: what ``load_policy`` accepts.
+        name: the expert's name (default: the checkpoint's directory or file name).
+        env_id: the environment (default: the checkpoint's).
+        stochastic: sample actions instead of taking the mean action.
+        seed: seed of the generator the stochastic policy samples from.
+
+    Raises:
+        ExpertLoadError: when ``safeil.algos`` has no ``load_policy`` or the environment is unknown.
+    """
+    path = Path(path)
+    load_policy = _policy_loader()
+    loaded = load_policy(path, deterministic=not stochastic, rng=np.random.default_rng(seed))
+    policy, policy_metadata = loaded if isinstance(loaded, tuple) else (loaded, getattr(loaded, "metadata", None))
+    checkpoint_env = getattr(policy_metadata, "env_id", None)
+    resolved_env = env_id or checkpoint_env
+    if not resolved_env:
+        raise ExpertLoadError(f"the checkpoint {path} does not say its environment; pass --env")
+    info: dict[str, Any] = {"checkpoint": str(path), "stochastic": stochastic, "policy_seed": seed}
+    for key in ("algorithm", "cost_limit", "epoch", "total_env_steps"):
+        value = getattr(policy_metadata, key, None)
+        if isinstance(value, int | float | str):
+            info[key] = value
+    if checkpoint_env is not None:
+        info["checkpoint_env_id"] = str(checkpoint_env)
+    return Expert(name=name or path.stem or path.name, env_id=str(resolved_env), policy=policy, info=info)
+
+
+def _policy_loader() -> Callable[..., Any]:
+    """``safeil.algos.load_policy`` (or ``safeil.algos.evaluation.load_policy``), imported lazily."""
+    try:
+        import safeil.algos as algos
+
+        loader: Callable[..., Any] | None = getattr(algos, "load_policy", None)
+        if loader is None:
+            from safeil.algos.evaluation import load_policy
+
+            loader = load_policy
+    except ImportError as error:
+        raise ExpertLoadError(
+            f"cannot load an expert checkpoint: safeil.algos.load_policy is not available ({error}); "
+            "train an expert with 'safeil expert train' on a safeil that provides it"
+        ) from error
+    return loader

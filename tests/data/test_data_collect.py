@@ -1,0 +1,121 @@
+"""Collection on the real PointGoal1 task with scripted policies and 50-step episodes.
+
+Driving straight ahead at full speed (action [1, 0]) runs the Point robot into a hazard in some layouts
+and not in others, so with label limit 0 both kinds of episode occur: in the first 16 seeds the
+episodes of seeds 0, 2 and 14 have cost > 0 (checked below against single-environment replays).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import safeil.envs  # noqa: F401  (registers safeil/PointGoal1-v0)
+from safeil.data.collect import CollectionConfig, Expert, QuotaNotMetError, collect_trajectories
+from safeil.envs.vector import SafetyNavVectorEnv
+
+EPISODE_STEPS = 50
+
+
+def forward(observations: np.ndarray) -> np.ndarray:
+    return np.tile([1.0, 0.0], (observations.shape[0], 1))
+
+
+@pytest.fixture
+def env():
+    environment = SafetyNavVectorEnv("Point", "Goal", 1, num_envs=4, max_episode_steps=EPISODE_STEPS)
+    yield environment
+    environment.close()
+
+
+def replay(seed: int, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Observations, rewards and costs of the single environment from ``reset(seed=seed)``."""
+    single = gym.make("safeil/PointGoal1-v0", max_episode_steps=EPISODE_STEPS)
+    observation, _ = single.reset(seed=seed)
+    observations, rewards, costs = [observation], [], []
+    for action in actions:
+        observation, reward, _, _, info = single.step(action)
+        observations.append(observation)
+        rewards.append(reward)
+        costs.append(info["cost"])
+    single.close()
+    return np.array(observations), np.array(rewards), np.array(costs)
+
+
+def test_quotas_are_met_exactly_in_seed_order(env):
+    expert = Expert("forward", "PointGoal1-v0", forward, {"kind": "scripted"})
+    config = CollectionConfig(safe=3, unsafe=2, label_limit=0.0, max_episodes=40, seed=0)
+    dataset = collect_trajectories(env, expert, config)
+    costs = dataset.episode_costs()
+    assert int(np.sum(costs <= 0.0)) == 3 and int(np.sum(costs > 0.0)) == 2
+    # Seeds 0 and 2 are the first unsafe episodes; 1, 3, 4 the first safe ones; then both quotas are full.
+    assert [t.seed for t in dataset.trajectories] == [0, 1, 2, 3, 4]
+    assert dataset.metadata["episodes_sampled"] == 5
+    assert dataset.metadata["label_limit"] == 0.0
+    assert dataset.experts() == ["forward"] * 5
+    for trajectory in dataset.trajectories:
+        assert trajectory.length == EPISODE_STEPS
+        assert trajectory.truncations[-1] and not trajectory.terminations.any()
+        assert np.array_equal(trajectory.actions, np.tile([1.0, 0.0], (EPISODE_STEPS, 1)))
+
+
+def test_recorded_seed_replays_the_trajectory_in_a_single_environment(env):
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    dataset = collect_trajectories(env, expert, CollectionConfig(safe=1, unsafe=2, label_limit=0.0, max_episodes=40))
+    unsafe = [t for t in dataset.trajectories if t.episode_cost > 0]
+    assert [t.seed for t in unsafe] == [0, 2]
+    for trajectory in unsafe:
+        observations, rewards, costs = replay(trajectory.seed, trajectory.actions)
+        assert np.allclose(trajectory.observations, observations, atol=1e-9)
+        assert np.allclose(trajectory.rewards, rewards, atol=1e-9)
+        assert np.array_equal(trajectory.costs, costs)
+
+
+def test_later_waves_use_consecutive_seeds(env):
+    # Needs the unsafe episode of seed 14, found in the fourth wave of 4 (seeds 12-15).
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    dataset = collect_trajectories(env, expert, CollectionConfig(safe=0, unsafe=3, label_limit=0.0, max_episodes=40))
+    assert [t.seed for t in dataset.trajectories] == [0, 2, 14]
+    _, _, costs = replay(14, dataset.trajectories[2].actions)
+    assert costs.sum() == dataset.trajectories[2].episode_cost > 0
+
+
+def test_cap_reached_names_the_rare_kind(env):
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    config = CollectionConfig(safe=2, unsafe=5, label_limit=0.0, max_episodes=10)
+    with pytest.raises(QuotaNotMetError) as caught:
+        collect_trajectories(env, expert, config)
+    message = str(caught.value)
+    assert "after the cap of 10 episodes (--max-episodes)" in message
+    assert "kept 2/2 safe and 2/5 unsafe" in message
+    assert "unsafe episodes (cost > 0) are too rare" in message
+    assert "safe episodes (cost <= 0) are too rare" not in message
+    assert caught.value.unsafe_found == 2 and len(caught.value.episode_costs) == 10
+
+
+def test_same_seed_gives_the_same_dataset_and_actions_are_clipped(env):
+    def wobbly(observations):
+        return np.column_stack([np.full(len(observations), 3.0), np.tanh(observations[:, 0])])
+
+    expert = Expert("wobbly", "PointGoal1-v0", wobbly)
+    config = CollectionConfig(safe=2, unsafe=0, label_limit=1000.0, max_episodes=4, seed=5)
+    first = collect_trajectories(env, expert, config)
+    second = collect_trajectories(env, expert, config)
+    for a, b in zip(first.trajectories, second.trajectories, strict=True):
+        assert np.array_equal(a.observations, b.observations) and np.array_equal(a.costs, b.costs)
+    assert first.trajectories[0].actions[:, 0].max() == 1.0
+    assert [t.seed for t in first.trajectories] == [5, 6]
+
+
+def test_policy_with_wrong_action_shape_is_named(env):
+    expert = Expert("broken", "PointGoal1-v0", lambda observations: np.zeros((len(observations), 3)))
+    with pytest.raises(ValueError, match=r"expert 'broken' returned actions of shape \(4, 3\), expected \(4, 2\)"):
+        collect_trajectories(env, expert, CollectionConfig(safe=1, unsafe=0, label_limit=0.0, max_episodes=4))
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="label_limit must be finite and >= 0, got -1"):
+        CollectionConfig(safe=1, unsafe=1, label_limit=-1.0)
+    with pytest.raises(ValueError, match=r"max_episodes \(3\) must be at least safe \+ unsafe \(15\)"):
+        CollectionConfig(safe=10, unsafe=5, label_limit=25.0, max_episodes=3)
