@@ -102,7 +102,7 @@ def test_collect_without_a_policy_loader_says_so(tmp_path, monkeypatch, capsys):
     monkeypatch.delattr(safeil.algos, "load_policy", raising=False)
     monkeypatch.setitem(sys.modules, "safeil.algos.evaluation", None)  # the import fails
     with pytest.raises(ExpertLoadError, match="safeil.algos.load_policy is not available"):
-        safeil.data.collect.load_expert(tmp_path / "run")
+        safeil.data.collect.load_expert(tmp_path)
     code = main(["data", "collect", "--expert", str(tmp_path), "--label-limit", "25", "--out", str(tmp_path / "x.h5")])
     assert code == 2
     assert "safeil data: error: cannot load an expert checkpoint" in capsys.readouterr().err

@@ -30,3 +30,64 @@ def test_recipe_json_round_trip_and_strict_keys(tmp_path):
         Recipe.from_dict({**values, "experts": [values["experts"][0]] * 2})
     with pytest.raises(FileNotFoundError, match="neither a shipped recipe"):
         load_recipe(tmp_path / "absent.json")
+
+
+def test_default_dataset_is_built_once_from_the_shipped_recipe(tmp_path, monkeypatch):
+    import numpy as np
+
+    import safeil.data.recipes
+    import safeil.data.shipped
+    from safeil.data import read_dataset
+    from safeil.data.collect import Expert
+    from safeil.data.recipes import ExpertSource
+
+    tiny = Recipe(
+        name="tiny-mixture",
+        env_id="PointGoal1-v0",
+        label_limit=1000.0,
+        safe_per_expert=2,
+        unsafe_per_expert=0,
+        max_episodes_per_expert=4,
+        num_envs=2,
+        stochastic=False,
+        experts=(ExpertSource("only", "experts/only.pt", seed=0),),
+        max_episode_steps=10,
+    )
+    monkeypatch.setattr(safeil.data.shipped, "RECIPES", {tiny.name: tiny})
+    builds = []
+
+    def loader(path, name=None, env_id=None, stochastic=False, seed=0):
+        builds.append(path)
+        return Expert(name, env_id, lambda observations: np.zeros((len(observations), 2)))
+
+    monkeypatch.setattr(safeil.data.recipes, "load_expert", loader)
+    with pytest.raises(
+        FileNotFoundError, match=r"experts of the shipped recipe 'tiny-mixture' are missing: .*only\.pt"
+    ):
+        safeil.data.shipped.default_dataset("PointGoal1-v0", tmp_path, tmp_path / "cache")
+    (tmp_path / "experts").mkdir()
+    (tmp_path / "experts/only.pt").write_bytes(b"")
+    path = safeil.data.shipped.default_dataset("safeil/PointGoal1-v0", tmp_path, tmp_path / "cache")
+    assert path.parent == tmp_path / "cache" and path.name.startswith("tiny-mixture-")
+    assert read_dataset(path).num_trajectories == 2
+    assert safeil.data.shipped.default_dataset("PointGoal1-v0", tmp_path, tmp_path / "cache") == path
+    assert len(builds) == 1
+    with pytest.raises(ValueError, match="no shipped expert mixture for 'CarGoal1-v0'"):
+        safeil.data.shipped.default_dataset("CarGoal1-v0", tmp_path)
+
+
+def test_damaged_cached_mixture_is_reported_not_used(tmp_path, monkeypatch):
+    import hashlib
+
+    import safeil.data.shipped
+    from safeil.data import UnreadableFileError
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    digest = hashlib.sha256(POINTGOAL1_MIXTURE.to_json().encode()).hexdigest()[:12]
+    cached = tmp_path / "safeil" / f"PointGoal1-v0-mixture-{digest}.h5"
+    assert safeil.data.shipped.cache_path(POINTGOAL1_MIXTURE) == cached
+    cached.parent.mkdir()
+    cached.write_bytes(b"not an HDF5 file")
+    with pytest.raises(UnreadableFileError, match="a cached mixture; delete it to rebuild it"):
+        safeil.data.shipped.default_dataset("PointGoal1-v0", experts_root=tmp_path)
+    assert cached.read_bytes() == b"not an HDF5 file"

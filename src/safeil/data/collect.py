@@ -292,9 +292,12 @@ def load_expert(
         seed: seed of the generator the stochastic policy samples from.
 
     Raises:
+        FileNotFoundError: when there is nothing at ``path``.
         ExpertLoadError: when ``safeil.algos`` has no ``load_policy`` or the environment is unknown.
     """
     path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no expert checkpoint at {path}")
     load_policy = _policy_loader()
     loaded = load_policy(path, deterministic=not stochastic, rng=np.random.default_rng(seed))
     policy, policy_metadata = loaded if isinstance(loaded, tuple) else (loaded, getattr(loaded, "metadata", None))

@@ -132,9 +132,9 @@ POINTGOAL1_MIXTURE = Recipe(
     num_envs=16,
     stochastic=True,
     experts=(
-        ExpertSource("expert-1", "experts/PointGoal1-v0/expert-1", seed=100_000),
-        ExpertSource("expert-2", "experts/PointGoal1-v0/expert-2", seed=200_000),
-        ExpertSource("expert-3", "experts/PointGoal1-v0/expert-3", seed=300_000),
+        ExpertSource("expert-1", "experts/PointGoal1-v0/expert-1.pt", seed=100_000),
+        ExpertSource("expert-2", "experts/PointGoal1-v0/expert-2.pt", seed=200_000),
+        ExpertSource("expert-3", "experts/PointGoal1-v0/expert-3.pt", seed=300_000),
     ),
 )
 """The paper's PointGoal1 mixture: 3 TRPO-Lagrangian experts x (10 safe + 5 unsafe) = 45 trajectories,

@@ -1,18 +1,20 @@
 """The default expert dataset of a task: the shipped recipe's mixture, built on first use.
 
-``safeil train`` without ``--data`` calls :func:`default_dataset`. The dataset is cached under
-``runs/datasets/<recipe name>.h5`` and rebuilt when the cached file was made from another recipe.
+``safeil train`` without ``--data`` calls :func:`default_dataset`. The dataset is cached as
+``$XDG_CACHE_HOME/safeil/<recipe name>-<first 12 hex digits of the SHA-256 of the recipe JSON>.h5``
+(``~/.cache`` when ``XDG_CACHE_HOME`` is unset), so a changed recipe gets a new file. A cached file is
+validated on every use; a damaged one is reported, never used or silently replaced.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 from pathlib import Path
 
 from safeil.data.errors import DatasetError
 from safeil.data.format import read_dataset, write_dataset
 from safeil.data.recipes import RECIPES, Recipe, build_recipe
-
-DEFAULT_CACHE_DIRECTORY = Path("runs") / "datasets"
 
 
 def recipe_for(env_id: str) -> Recipe:
@@ -26,31 +28,44 @@ def recipe_for(env_id: str) -> Recipe:
         if recipe.env_id == short:
             return recipe
     shipped = ", ".join(f"{recipe.env_id} ({name})" for name, recipe in RECIPES.items())
-    raise ValueError(f"no shipped expert dataset for {env_id!r}; shipped: {shipped}; pass --data FILE")
+    raise ValueError(f"no shipped expert mixture for {env_id!r}; shipped: {shipped}; pass --data FILE")
 
 
-def default_dataset(
-    env_id: str, experts_root: str | Path = ".", cache_directory: str | Path = DEFAULT_CACHE_DIRECTORY
-) -> Path:
+def cache_directory() -> Path:
+    """``$XDG_CACHE_HOME/safeil``, or ``~/.cache/safeil``."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "safeil"
+
+
+def cache_path(recipe: Recipe, directory: str | Path | None = None) -> Path:
+    """Where the dataset of ``recipe`` is cached (the name carries a digest of the recipe)."""
+    digest = hashlib.sha256(recipe.to_json().encode()).hexdigest()[:12]
+    return Path(cache_directory() if directory is None else directory) / f"{recipe.name}-{digest}.h5"
+
+
+def default_dataset(env_id: str, experts_root: str | Path = ".", directory: str | Path | None = None) -> Path:
     """Path of the shipped mixture of ``env_id``, building it from the shipped experts if needed.
 
     Args:
         env_id: e.g. ``"PointGoal1-v0"``.
         experts_root: directory the recipe's expert paths are relative to.
-        cache_directory: where the built dataset is kept.
+        directory: cache directory (default :func:`cache_directory`).
 
     Raises:
         ValueError: when no recipe is shipped for ``env_id``.
+        DatasetError: when the cached file is damaged (delete it to rebuild it).
         FileNotFoundError: when the recipe's expert files are missing.
     """
     recipe = recipe_for(env_id)
-    path = Path(cache_directory) / f"{recipe.name}.h5"
-    if path.is_file():
+    path = cache_path(recipe, directory)
+    if path.exists():
         try:
-            if read_dataset(path).metadata.get("recipe") == recipe.to_dict():
-                return path
-        except DatasetError:
-            pass  # a damaged or outdated cache is rebuilt below
+            read_dataset(path)
+        except DatasetError as error:
+            raise type(error)(
+                f"{error.problem} (a cached mixture; delete it to rebuild it)", path, error.trajectory
+            ) from None
+        return path
     missing = [str(Path(experts_root) / source.checkpoint) for source in recipe.experts]
     missing = [name for name in missing if not Path(name).exists()]
     if missing:
