@@ -5,7 +5,8 @@ time limit at least once):
 
 - safeil single env (batch 1, one thread) and native vector env batches (default 8 and 32) on all cores;
 - the physics-only limit of the same configuration: the same compiled model stepped with bare
-  ``mj_step(model, data, substeps)`` on the same number of worlds and threads, no task logic;
+  ``mj_step(model, data, substeps)`` on the same number of worlds and threads, no task logic (sensor
+  evaluation off, as in the engine's substeps);
 - ``reset()`` time of one world;
 - with ``--reference-python``, the reference Safety-Gymnasium (single env, in a subprocess running
   ``benchmarks/reference_worker.py``) measured in the same run, and the ratio.
@@ -61,11 +62,14 @@ def safeil_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) -
 
 
 def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:
-    """Env steps per second of bare ``mj_step`` on the same model, worlds and threads."""
+    """Env steps per second of bare ``mj_step`` on the same model, worlds and threads.
+
+    The model is the one the engine steps (the task's compiled model with sensor evaluation
+    disabled, since sensors are read once per env step): pure dynamics, no task logic."""
     env = safeil_envs.make_vector(f"{task}-v0", num_envs)
     env.reset_batch(seed)
     engine = env.engine  # type: ignore[attr-defined]
-    model, datas, substeps = engine.model, engine.datas, engine.robot.substeps
+    model, datas, substeps = engine.stepping_model, engine.datas, engine.robot.substeps
     rng = np.random.default_rng(seed)
     threads = engine.num_threads
     bounds = np.linspace(0, num_envs, threads + 1).astype(int)

@@ -233,6 +233,10 @@ def compile_world(robot: RobotSpec, spec: TaskSpec) -> World:
         1,
     )
     model = mujoco.MjModel.from_xml_string(xml)
+    # Bodies at rest (vases, a parked push box) are put to sleep by MuJoCo's island sleeping and cost
+    # nothing until something touches them, which wakes them. A resting object's state does not change
+    # either way; Goal2's ten resting vases made up 90% of the physics time without it.
+    model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
 
     sensors = SensorLayout()
     sensors.add("robot", robot.sensor_size)
