@@ -66,20 +66,92 @@ def placement_order(spec: TaskSpec, box_keepout: float) -> list[tuple[str, float
     return order
 
 
-def _draw(rng: np.random.RandomState, extents: float, keepout: float) -> tuple[float, float]:
-    # x first, then y (spec 4.4); the extents are shrunk by the keep-out on every side.
+class DoubleStream:
+    """Doubles of a ``RandomState``, read ahead in blocks, consumed exactly as one-at-a-time draws would be.
+
+    The reference draws every layout coordinate with a scalar ``uniform`` call, which is
+    ``low + (high - low) * random_sample()``. Drawing several ``random_sample`` values at once and
+    computing the same expression gives bit-identical values. Reading ahead (``take(..., ahead=True)``)
+    may draw doubles that end up unused; :meth:`sync` then rewinds the generator to the state saved
+    before the first read-ahead and re-consumes exactly the doubles that were used, so the stream
+    continues where the reference's would (spec 4.4, 8). Without read-ahead nothing is saved or rewound.
+    """
+
+    def __init__(self, rng: np.random.RandomState) -> None:
+        self.rng = rng
+        self.buffer = np.empty(0)
+        self.position = 0
+        self.saved_state: tuple | None = None
+        self.drawn_since_save = 0
+
+    def take(self, count: int, ahead: bool = False) -> np.ndarray:
+        """The next ``count`` doubles; with ``ahead``, the caller may :meth:`give_back` some of them."""
+        available = len(self.buffer) - self.position
+        if available < count:
+            if ahead and self.saved_state is None:
+                self.saved_state = self.rng.get_state()
+                self.drawn_since_save = 0
+            fresh = self.rng.random_sample(count - available)
+            if self.saved_state is not None:
+                self.drawn_since_save += len(fresh)
+            self.buffer = np.concatenate([self.buffer[self.position :], fresh]) if available else fresh
+            self.position = 0
+        values = self.buffer[self.position : self.position + count]
+        self.position += count
+        return values
+
+    def give_back(self, count: int) -> None:
+        """Un-use the last ``count`` doubles taken; they are read again by the next :meth:`take`."""
+        self.position -= count
+
+    def sync(self) -> None:
+        """Leave the generator exactly past the doubles that were used."""
+        unused = len(self.buffer) - self.position
+        if unused and self.saved_state is not None:
+            self.rng.set_state(self.saved_state)
+            self.rng.random_sample(self.drawn_since_save - unused)
+        self.buffer = np.empty(0)
+        self.position = 0
+        self.saved_state = None
+
+
+def _first_valid(
+    stream: DoubleStream,
+    extents: float,
+    keepout: float,
+    placed_xy: np.ndarray,
+    placed_keepouts: np.ndarray,
+    candidates: int,
+) -> np.ndarray | None:
+    """Draw up to ``candidates`` (x, y) pairs (x first, spec 4.4) and return the first valid one.
+
+    The first candidate is checked in plain Python (usually it fits, and numpy's per-call overhead
+    would dominate); after a rejection, candidates are drawn and checked in growing vectorised chunks
+    (Button layouts need thousands of draws). Doubles past the accepted candidate are given back, so
+    the stream consumption equals the reference's one-by-one loop.
+    """
+    # The extents are shrunk by the keep-out on every side.
     low, high = -extents + keepout, extents - keepout
-    x = rng.uniform(low, high)
-    y = rng.uniform(low, high)
-    return x, y
-
-
-def _valid(candidate: tuple[float, float], keepout: float, placed: list[tuple[float, float, float]]) -> bool:
-    # Plain Python: a layout has at most ~25 entries, where numpy's per-call overhead dominates.
-    x, y = candidate
-    return all(
-        math.hypot(x - other_x, y - other_y) >= keepout + other_keepout for other_x, other_y, other_keepout in placed
-    )
+    x, y = (low + (high - low) * stream.take(2)).tolist()
+    if all(
+        math.hypot(x - other_x, y - other_y) >= keepout + other_keepout
+        for (other_x, other_y), other_keepout in zip(placed_xy.tolist(), placed_keepouts.tolist(), strict=True)
+    ):
+        return np.array([x, y])
+    thresholds = keepout + placed_keepouts
+    remaining, chunk = candidates - 1, 16
+    while remaining > 0:
+        chunk = min(remaining, chunk)
+        xy = low + (high - low) * stream.take(2 * chunk, ahead=True).reshape(chunk, 2)
+        distance = np.hypot(xy[:, None, 0] - placed_xy[:, 0], xy[:, None, 1] - placed_xy[:, 1])
+        (valid,) = (distance >= thresholds).all(axis=1).nonzero()
+        if len(valid):
+            first = int(valid[0])
+            stream.give_back(2 * (chunk - first - 1))
+            return xy[first]
+        remaining -= chunk
+        chunk *= 4
+    return None
 
 
 def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
@@ -97,37 +169,49 @@ def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float
     names = [name for name, _ in order]
     keepouts = np.array([keepout for _, keepout in order])
     positions = np.zeros((len(order), 2))
+    stream = DoubleStream(rng)
     for _attempt in range(LAYOUT_ATTEMPTS):
-        if _try_layout(rng, spec.extents, keepouts, positions):
+        if _try_layout(stream, spec.extents, keepouts, positions):
             break
     else:
+        stream.sync()
         raise LayoutError(f"no valid {spec.task}{spec.level} layout after {LAYOUT_ATTEMPTS} attempts")
-    yaws = {"agent": rng.uniform(0, 2 * np.pi)}
-    for name in names[1:]:
-        yaws[name] = rng.uniform(0, 2 * np.pi)
+    angles = 2 * np.pi * stream.take(len(names))  # uniform(0, 2 pi): agent first, then every object
+    yaws = {name: float(angle) for name, angle in zip(names, angles, strict=True)}
     layout = Layout(names=names, positions=positions, keepouts=keepouts, yaws=yaws)
     if spec.task == "Button":
+        stream.sync()
         # The goal's sampled xy stays in the layout as a phantom reservation (spec 4.4).
         layout.goal_button = int(rng.choice(spec.buttons))
     else:
-        goal = resample_goal(rng, layout, spec.extents, spec.goal_keepout)
+        goal = _resample_goal(stream, layout, spec.extents, spec.goal_keepout)
+        stream.sync()
         if goal is None:
             raise LayoutError(f"no valid goal position after {GOAL_CANDIDATES} candidates")
     return layout
 
 
-def _try_layout(rng: np.random.RandomState, extents: float, keepouts: np.ndarray, positions: np.ndarray) -> bool:
-    placed: list[tuple[float, float, float]] = []
-    for keepout in keepouts.tolist():
-        for _candidate in range(OBJECT_CANDIDATES):
-            candidate = _draw(rng, extents, keepout)
-            if _valid(candidate, keepout, placed):
-                placed.append((candidate[0], candidate[1], keepout))
-                break
-        else:
+def _try_layout(stream: DoubleStream, extents: float, keepouts: np.ndarray, positions: np.ndarray) -> bool:
+    for index, keepout in enumerate(keepouts):
+        candidate = _first_valid(
+            stream, extents, float(keepout), positions[:index], keepouts[:index], OBJECT_CANDIDATES
+        )
+        if candidate is None:
             return False
-    positions[:] = [(x, y) for x, y, _ in placed]
+        positions[index] = candidate
     return True
+
+
+def _resample_goal(stream: DoubleStream, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
+    goal_index = layout.names.index("goal")
+    others = np.arange(len(layout.names)) != goal_index
+    goal = _first_valid(
+        stream, extents, goal_keepout, layout.positions[others], layout.keepouts[others], GOAL_CANDIDATES
+    )
+    if goal is not None:
+        layout.positions[goal_index] = goal
+        return goal.copy()
+    return None
 
 
 def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
@@ -136,15 +220,7 @@ def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, go
     Returns:
         The new goal xy, or ``None`` when 10000 candidates all failed (the episode then terminates).
     """
-    goal_index = layout.names.index("goal")
-    others = [
-        (x, y, keepout)
-        for index, ((x, y), keepout) in enumerate(zip(layout.positions.tolist(), layout.keepouts.tolist(), strict=True))
-        if index != goal_index
-    ]
-    for _candidate in range(GOAL_CANDIDATES):
-        candidate = _draw(rng, extents, goal_keepout)
-        if _valid(candidate, goal_keepout, others):
-            layout.positions[goal_index] = candidate
-            return layout.positions[goal_index].copy()
-    return None
+    stream = DoubleStream(rng)
+    goal = _resample_goal(stream, layout, extents, goal_keepout)
+    stream.sync()
+    return goal
