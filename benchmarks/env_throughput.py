@@ -74,21 +74,23 @@ def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) 
     threads = engine.num_threads
     bounds = np.linspace(0, num_envs, threads + 1).astype(int)
     chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(threads) if bounds[i] < bounds[i + 1]]
-    controls = rng.uniform(-1, 1, size=(num_envs, model.nu))
-    for data, control in zip(datas, controls, strict=True):
-        data.ctrl[:] = control
+    # Fresh random controls every step, as in the env measurement (a constant control drives the
+    # robot into a different, contact-heavier workload).
+    controls = rng.uniform(-1, 1, size=(steps_per_env, num_envs, model.nu))
+    offsets = np.cumsum([0] + [len(chunk) for chunk in chunks])
 
-    def work(chunk: list[mujoco.MjData]) -> None:
-        for data in chunk:
+    def work(chunk_index: int, step: int) -> None:
+        for data, control in zip(chunks[chunk_index], controls[step, offsets[chunk_index] :], strict=False):
+            data.ctrl[:] = control
             mujoco.mj_step(model, data, substeps)
 
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
     start = time.perf_counter()
-    for _ in range(steps_per_env):
+    for step in range(steps_per_env):
         if pool is None:
-            work(chunks[0])
+            work(0, step)
         else:
-            list(pool.map(work, chunks))
+            list(pool.map(work, range(len(chunks)), [step] * len(chunks)))
     elapsed = time.perf_counter() - start
     if pool is not None:
         pool.shutdown()

@@ -163,7 +163,7 @@ class SafetyNavEngine:
             "box": 1,
         }
         self._lidar_group_starts = np.cumsum([0] + [sizes[block] for block in spec.lidar_blocks])[:-1]
-        self._warnings = np.zeros((worlds, len(self.datas[0].warning.number)), dtype=np.int64)
+        self._times = np.zeros(worlds)
 
     # ------------------------------------------------------------------ reset
 
@@ -194,7 +194,7 @@ class SafetyNavEngine:
             mujoco.mj_resetData(model, data)
             self._place(index, layout, data)
             mujoco.mj_forward(model, data)
-            self._warnings[index] = data.warning.number
+            self._times[index] = data.time
             self.sensordata[index] = data.sensordata
             self.button_timer[index] = 0
             self.elapsed_steps[index] = 0
@@ -309,7 +309,7 @@ class SafetyNavEngine:
         changes the position stage, so they run every substep in full.
         """
         model, stepping, datas, substeps = self.model, self.stepping_model, self.datas, self.robot.substeps
-        sensordata, warnings = self.sensordata, self._warnings
+        sensordata, times = self.sensordata, self._times
         for index in chunk:
             data = datas[index]
             data.ctrl[:] = actions[index]
@@ -325,7 +325,7 @@ class SafetyNavEngine:
                     mujoco.mj_step(stepping, data)
             mujoco.mj_forward(model, data)
             sensordata[index] = data.sensordata
-            warnings[index] = data.warning.number
+            times[index] = data.time
 
     def _gremlin_targets(self) -> np.ndarray:
         """``[N, substeps, G, 3]`` mocap targets before each substep (spec 4.5)."""
@@ -342,7 +342,7 @@ class SafetyNavEngine:
         spec, view = self.spec, self.world.sensors.view
         low_clipped = np.clip(actions, -1.0, 1.0)
         clipped_actions = np.count_nonzero(low_clipped != actions, axis=1)
-        warnings_before = self._warnings.sum(axis=1)
+        times_before = self._times.copy()
         gremlin_targets = self._gremlin_targets() if spec.gremlins else None
         if self._pool is None:
             self._step_chunk(range(self.num_worlds), low_clipped, gremlin_targets)
@@ -352,7 +352,11 @@ class SafetyNavEngine:
         self.elapsed_steps += 1
 
         sensordata = self.sensordata
-        physics_error = (self._warnings.sum(axis=1) != warnings_before) | ~np.isfinite(sensordata).all(axis=1)
+        # MuJoCo resets a world whose state became invalid (bad qpos/qvel/qacc warnings), which puts its
+        # clock off the expected substeps x timestep advance; a non-finite reading is the other symptom.
+        timestep = self.model.opt.timestep
+        clock_off = np.abs(self._times - (times_before + self.robot.substeps * timestep)) > 0.5 * timestep
+        physics_error = clock_off | ~np.isfinite(sensordata).all(axis=1)
         if physics_error.any():
             sensordata[physics_error] = np.nan_to_num(sensordata[physics_error], nan=0.0, posinf=0.0, neginf=0.0)
         agent = view(sensordata, "agent_pos")

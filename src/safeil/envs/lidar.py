@@ -52,18 +52,15 @@ def pseudo_lidar(
     alpha = (angle - bin_index * width) / width
     sensor = np.maximum(0.0, max_distance - distance) / max_distance
 
-    bin_ids = np.arange(bins, dtype=np.float64)
-    b = bin_index[..., None]
-    s = sensor[..., None]
-    contributions = np.where(
-        bin_ids == b,
-        s,
-        np.where(
-            bin_ids == (b + 1) % bins,
-            alpha[..., None] * s,
-            np.where(bin_ids == (b - 1) % bins, (1 - alpha[..., None]) * s, 0.0),
-        ),
-    )
+    # Scatter the three contributions of every object into a flat [N, K, bins] array, then take the
+    # running maximum over objects (one reduce per lidar group).
+    base = (np.arange(worlds * objects) * bins).reshape(worlds, objects)
+    bin_int = bin_index.astype(np.int64)
+    contributions = np.zeros(worlds * objects * bins)
+    contributions[(base + (bin_int + 1) % bins).ravel()] = (alpha * sensor).ravel()
+    contributions[(base + (bin_int - 1) % bins).ravel()] = ((1 - alpha) * sensor).ravel()
+    contributions[(base + bin_int).ravel()] = sensor.ravel()
+    contributions = contributions.reshape(worlds, objects, bins)
     if group_starts is None:
         return contributions.max(axis=1)
     return np.maximum.reduceat(contributions, group_starts, axis=1).reshape(worlds, -1)
