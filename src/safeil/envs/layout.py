@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -81,7 +82,7 @@ class DoubleStream:
         self.rng = rng
         self.buffer = np.empty(0)
         self.position = 0
-        self.saved_state: tuple | None = None
+        self.saved_state: Any = None
         self.drawn_since_save = 0
 
     def take(self, count: int, ahead: bool = False) -> np.ndarray:
