@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # torch==2.13.0 is the local CPU build; an unpinned torch would download a multi-GB CUDA build.
 TORCH_PIN := torch==2.13.0
 
-.PHONY: install demo test lint typecheck unit bench clean
+.PHONY: install demo test tests lint typecheck unit clean
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,10 +27,14 @@ lint: $(STAMP)
 typecheck: $(STAMP)
 	$(BIN)/mypy
 
+# Every test, the short learning tests (marked slow) included; `make unit` skips those.
+tests: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2
+
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
-test: lint typecheck unit
+test: lint typecheck tests
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
