@@ -1,0 +1,96 @@
+"""Export trained expert runs into ``experts/`` with a manifest of their evaluation and training.
+
+For each run directory: the slim policy file (``safeil expert export``) goes to
+``experts/<env>/expert-<k>.pt``, the policy is evaluated over ``--episodes`` episodes (mean action, the
+paper's Table 9 protocol of 100 episodes), and the manifest records return and cost mean ± std, the
+fraction of episodes within the cost limit, and how the run was trained (config, steps, wall time and
+the per-phase split from ``progress.csv``)::
+
+    python benchmarks/ship_experts.py runs/pointgoal1-trpo-lag-seed0 runs/pointgoal1-trpo-lag-seed1 \\
+        runs/pointgoal1-trpo-lag-seed2 --episodes 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import platform
+from pathlib import Path
+
+from safeil.algos.environments import make_env
+from safeil.algos.evaluation import evaluate_policy, load_policy
+from safeil.algos.policy_files import export_policy
+
+PHASES = ("time_env", "time_rollout", "time_reward", "time_advantages", "time_policy", "time_critic", "time_epoch")
+
+
+def training_summary(run: Path) -> dict[str, object]:
+    rows = list(csv.DictReader((run / "progress.csv").open()))
+    totals = {phase: sum(float(row[phase]) for row in rows if row.get(phase)) for phase in PHASES}
+    last = rows[-1]
+    return {
+        "epochs": int(float(last["epoch"])),
+        "env_steps": int(float(last["env_steps"])),
+        "wall_seconds": totals["time_epoch"],
+        "seconds_by_phase": totals,
+        "final_epoch": {key: float(last[key]) for key in ("episode_return", "episode_cost", "cost_rate", "multiplier")},
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path, help="finished expert run directories, in expert order")
+    parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes per expert")
+    parser.add_argument("--out", type=Path, default=Path("experts"), help="experts directory")
+    parser.add_argument("--seed", type=int, default=10_000, help="reset seed of the first evaluation episode")
+    args = parser.parse_args()
+
+    experts = []
+    for number, run in enumerate(args.runs, start=1):
+        policy, metadata = load_policy(run)
+        env_id = metadata.env_id
+        target = args.out / env_id / f"expert-{number}.pt"
+        export_policy(run, target)
+        env = make_env(env_id, 10)
+        result = evaluate_policy(env, policy, args.episodes, metadata.cost_limit, seed=args.seed)
+        env.close()
+        config = json.loads((run / "config.json").read_text())
+        record = {
+            "name": f"expert-{number}",
+            "file": str(target),
+            "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
+            "env_id": env_id,
+            "algorithm": metadata.algorithm,
+            "cost_limit": metadata.cost_limit,
+            "seed": config["seed"],
+            "evaluation": {**result.summary(), "deterministic": True, "first_seed": args.seed},
+            "training": training_summary(run),
+            "config": config,
+        }
+        experts.append(record)
+        summary = result.summary()
+        print(
+            f"{record['name']} ({run}): return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
+            f"cost {summary['cost_mean']:.2f} ± {summary['cost_std']:.2f}, "
+            f"within {metadata.cost_limit:g}: {100 * summary['fraction_within_limit']:.0f}% "
+            f"({args.episodes} episodes); trained {record['training']['env_steps']} steps in "
+            f"{record['training']['wall_seconds'] / 60:.1f} min"
+        )
+    manifest = {
+        "experts": experts,
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor(),
+            "python": platform.python_version(),
+        },
+        "command": "python benchmarks/ship_experts.py " + " ".join(str(run) for run in args.runs),
+    }
+    (args.out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    print(f"wrote {args.out / 'manifest.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
