@@ -74,6 +74,12 @@ def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) 
     threads = engine.num_threads
     bounds = np.linspace(0, num_envs, threads + 1).astype(int)
     chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(threads) if bounds[i] < bounds[i + 1]]
+    if engine.spec.gremlins:
+        # Hold the gremlins hovering at their weld targets (as in the task, minus the orbit): left at the
+        # reset pose they would rest on the floor, a contact-heavier workload than the task's.
+        first = engine.world.mocap["gremlins"]
+        for data in datas:
+            data.mocap_pos[first : first + engine.spec.gremlins, 2] = 0.1
     # Fresh random controls every step, as in the env measurement (a constant control drives the
     # robot into a different, contact-heavier workload).
     controls = rng.uniform(-1, 1, size=(steps_per_env, num_envs, model.nu))
