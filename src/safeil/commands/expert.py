@@ -3,24 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import Any
 
 from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, make_config
 from safeil.algos.environments import make_env
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE
-
-
-def _step_count(text: str) -> int:
-    """Accept ``1e7`` as well as ``10000000``."""
-    try:
-        value = float(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a number of steps, got {text!r}") from error
-    if not math.isfinite(value) or value < 1 or value != int(value):
-        raise argparse.ArgumentTypeError(f"expected a positive whole number of steps, got {text!r}")
-    return int(value)
+from safeil.commands._arguments import step_count as _step_count
 
 
 def _hidden_sizes(text: str) -> tuple[int, ...]:
@@ -81,6 +70,8 @@ def _cost_limit(args: argparse.Namespace) -> float:
 
 def run_train(args: argparse.Namespace) -> int:
     from safeil.algos.onpolicy import train
+    from safeil.algos.runs import load_checkpoint
+    from safeil.commands._progress import epoch_progress
 
     out: Path = args.out
     if args.resume:
@@ -101,19 +92,13 @@ def run_train(args: argparse.Namespace) -> int:
             hidden_sizes=args.hidden_sizes,
             torch_threads=args.torch_threads,
         )
+    completed = int(load_checkpoint(out / CHECKPOINT_FILE)["epoch"]) if args.resume else 0
     env = make_env(config.env_id, config.num_envs)
     try:
-        if args.no_progress:
-            train(
-                config,
-                out,
-                env,
-                resume=args.resume,
-                tensorboard=not args.no_tensorboard,
-                on_epoch=lambda metrics: print(_summary(metrics, config.num_epochs), flush=True),
-            )
-        else:
-            _train_with_progress_bar(config, out, env, args)
+        with epoch_progress(
+            f"{config.algorithm} {config.env_id}", config.num_epochs, completed, enabled=not args.no_progress
+        ) as on_epoch:
+            train(config, out, env, resume=args.resume, tensorboard=not args.no_tensorboard, on_epoch=on_epoch)
     finally:
         env.close()
     print(f"run directory: {out}")
@@ -126,40 +111,3 @@ def run_export(args: argparse.Namespace) -> int:
     written = export_portable_policy(args.run, args.out) if args.portable else export_policy(args.run, args.out)
     print(f"wrote {written} ({written.stat().st_size / 1024:.0f} KiB)")
     return 0
-
-
-def _summary(metrics: dict[str, float], num_epochs: int) -> str:
-    return (
-        f"epoch {int(metrics['epoch'])}/{num_epochs}  return {metrics['episode_return']:.2f}  "
-        f"cost {metrics['episode_cost']:.2f}  lambda {metrics['multiplier']:.3f}  "
-        f"{metrics['steps_per_second']:.0f} steps/s"
-    )
-
-
-def _train_with_progress_bar(config: Any, out: Path, env: Any, args: argparse.Namespace) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    from safeil.algos.onpolicy import train
-
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("epochs  ETA"),
-        TimeRemainingColumn(),
-        TextColumn("{task.fields[status]}"),
-    ) as progress:
-        task = progress.add_task(f"{config.algorithm} {config.env_id}", total=config.num_epochs, status="")
-        if args.resume and (out / "progress.csv").exists():
-            from safeil.algos.runs import load_checkpoint
-
-            progress.update(task, completed=int(load_checkpoint(out / CHECKPOINT_FILE)["epoch"]))
-
-        def on_epoch(metrics: dict[str, float]) -> None:
-            status = (
-                f"return {metrics['episode_return']:.2f} cost {metrics['episode_cost']:.2f} "
-                f"lambda {metrics['multiplier']:.3f} {metrics['steps_per_second']:.0f} steps/s"
-            )
-            progress.update(task, completed=int(metrics["epoch"]), status=status)
-
-        train(config, out, env, resume=args.resume, tensorboard=not args.no_tensorboard, on_epoch=on_epoch)

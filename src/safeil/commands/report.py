@@ -8,7 +8,6 @@ algorithm (one curve and one table column each, over seeds). Writes ``OUT/<env>_
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 import warnings
@@ -16,30 +15,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from safeil.commands._arguments import finite_float as _finite
+from safeil.commands._arguments import positive_int as _positive_int
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
 from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
 from safeil.report.tables import markdown_table, summarize_evaluations
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from error
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
-    return value
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from error
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
 
 
 def register(subparsers: Any) -> None:

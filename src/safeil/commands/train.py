@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
+
+from safeil.commands._arguments import step_count as _step_count
 
 PRESETS: dict[str, dict[str, Any]] = {
     # The paper-scale run: 3e6 steps (the paper's PointGoal1 curves), 10 envs x 1000-step episodes per epoch.
@@ -21,16 +22,6 @@ PRESETS: dict[str, dict[str, Any]] = {
     # A few minutes on a laptop: enough to watch lambda react to the cost, not to converge.
     "demo": {"steps": 200_000, "num_envs": 10, "steps_per_epoch": 10_000},
 }
-
-
-def _step_count(text: str) -> int:
-    try:
-        value = float(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a number of steps, got {text!r}") from error
-    if not math.isfinite(value) or value < 1 or value != int(value):
-        raise argparse.ArgumentTypeError(f"expected a positive whole number of steps, got {text!r}")
-    return int(value)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
