@@ -310,6 +310,9 @@ def run_epoch(
         "episode_cost": mean_cost,
         "episode_length": mean_length,
         "episodes": float(rollout.episode_costs.size),
+        # Fraction of the epoch's finished episodes whose cost is within d0 (the paper's per-policy
+        # "within the limit" figure, here as a learning curve over the training episodes).
+        "episodes_within_limit": float(np.mean(rollout.episode_costs <= config.cost_limit)),
         "cost_rate": learner.cumulative_cost / learner.total_env_steps,
         "multiplier": multiplier,
         "learning_reward_mean": float(np.mean(learning_rewards)),
