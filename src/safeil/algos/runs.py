@@ -12,6 +12,7 @@ Layout of a run directory::
 from __future__ import annotations
 
 import csv
+import io
 import os
 import tempfile
 from pathlib import Path
@@ -81,11 +82,13 @@ class ProgressLog:
                 reader = csv.DictReader(handle)
                 kept = [row for row in reader if int(float(row["epoch"])) <= completed_epochs]
                 self.columns = list(reader.fieldnames or []) or None
-            with self.path.open("w", newline="") as handle:
-                if self.columns:
-                    writer = csv.DictWriter(handle, fieldnames=self.columns)
-                    writer.writeheader()
-                    writer.writerows(kept)
+            # Rewritten atomically: a crash here must not lose the rows that are kept.
+            text = io.StringIO(newline="")
+            if self.columns:
+                writer = csv.DictWriter(text, fieldnames=self.columns)
+                writer.writeheader()
+                writer.writerows(kept)
+            atomic_write_bytes(self.path, lambda handle: handle.write(text.getvalue().encode()))
         self.writer: Any = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter
