@@ -17,8 +17,12 @@ $(STAMP): pyproject.toml Makefile
 
 install: $(STAMP)
 
+# The main job, short preset: LGAIL on PointGoal1 with the shipped experts' mixture and d0 = 25
+# (the full run is `safeil train`, 3e6 steps). Starts with the task-suite showcase.
 demo: $(STAMP)
-	$(BIN)/safeil demo
+	$(BIN)/safeil demo --episodes 1
+	rm -rf runs/demo-lgail
+	$(BIN)/safeil train --preset demo --out runs/demo-lgail
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
