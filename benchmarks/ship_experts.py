@@ -1,7 +1,9 @@
 """Export trained expert runs into ``experts/`` with a manifest of their evaluation and training.
 
 For each run directory: the slim policy file (``safeil expert export``) goes to
-``experts/<env>/expert-<k>.pt``, the policy is evaluated over ``--episodes`` episodes (mean action, the
+``experts/<env>/expert-<k>.pt`` and its training record (``config.json``, ``progress.csv`` and an
+``evaluation.json``, so that ``safeil report experts/<env>/expert-*/`` redraws the curves and table) to
+``experts/<env>/expert-<k>/``, the policy is evaluated over ``--episodes`` episodes (mean action, the
 paper's Table 9 protocol of 100 episodes), and the manifest records return and cost mean ± std, the
 fraction of episodes within the cost limit, and how the run was trained (config, steps, wall time and
 the per-phase split from ``progress.csv``)::
@@ -17,6 +19,7 @@ import csv
 import hashlib
 import json
 import platform
+import shutil
 from pathlib import Path
 
 from safeil.algos.environments import make_env
@@ -70,6 +73,20 @@ def main() -> int:
             "config": config,
         }
         experts.append(record)
+        record_directory = args.out / env_id / f"expert-{number}"
+        record_directory.mkdir(parents=True, exist_ok=True)
+        for name in ("config.json", "progress.csv"):
+            shutil.copyfile(run / name, record_directory / name)
+        evaluation = {
+            **result.summary(),
+            "algorithm": metadata.algorithm,
+            "env_id": env_id,
+            "seed": config["seed"],
+            "total_env_steps": metadata.total_env_steps,
+            "cost_rate": record["training"]["final_epoch"]["cost_rate"],  # type: ignore[index]
+            "finished": True,
+        }
+        (record_directory / "evaluation.json").write_text(json.dumps(evaluation, indent=2) + "\n")
         summary = result.summary()
         print(
             f"{record['name']} ({run}): return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
