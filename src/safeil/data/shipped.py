@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 from safeil.data.errors import DatasetError
@@ -73,5 +74,6 @@ def default_dataset(env_id: str, experts_root: str | Path = ".", directory: str 
             f"the experts of the shipped recipe {recipe.name!r} are missing: {', '.join(missing)}; train them "
             "('safeil expert train') and export them ('safeil expert export'), or pass --data FILE"
         )
+    print(f"building the {recipe.name} dataset from the shipped experts (first use) -> {path}", file=sys.stderr)
     write_dataset(build_recipe(recipe, experts_root), path)
     return path
