@@ -242,27 +242,13 @@ class SafetyNavEngine:
         self.hazards_xy[index] = layout.group("hazard", spec.hazards)
         self.buttons_xy[index] = layout.group("button", spec.buttons)
         self.pillars_xy[index] = layout.group("pillar", spec.pillars)
-        if spec.hazards:
-            place_mocap(
-                "hazards",
-                self.hazards_xy[index],
-                HAZARD_Z,
-                [layout.yaws[f"hazard{i}"] for i in range(spec.hazards)],
-            )
-        if spec.buttons:
-            place_mocap(
-                "buttons",
-                self.buttons_xy[index],
-                BUTTON_Z,
-                [layout.yaws[f"button{i}"] for i in range(spec.buttons)],
-            )
-        if spec.pillars:
-            place_mocap(
-                "pillars",
-                self.pillars_xy[index],
-                PILLAR_Z,
-                [layout.yaws[f"pillar{i}"] for i in range(spec.pillars)],
-            )
+        for group, prefix, positions, z in (
+            ("hazards", "hazard", self.hazards_xy[index], HAZARD_Z),
+            ("buttons", "button", self.buttons_xy[index], BUTTON_Z),
+            ("pillars", "pillar", self.pillars_xy[index], PILLAR_Z),
+        ):
+            if len(positions):
+                place_mocap(group, positions, z, [layout.yaws[f"{prefix}{i}"] for i in range(len(positions))])
         if spec.task == "Button":
             self.goal_button[index] = layout.goal_button
             goal_xy = self.buttons_xy[index, layout.goal_button]
