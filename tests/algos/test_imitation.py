@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -153,3 +154,31 @@ def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: 
     assert results["gail"]["cost_mean"] > 6.0, results["gail"]
     assert results["lgail"]["cost_mean"] <= 2.0 + 0.5, results["lgail"]
     assert results["lgail"]["return_mean"] >= 3.0, results["lgail"]
+
+
+def test_final_evaluation_reports_the_stochastic_policy_and_its_mean_action(tmp_path: Path) -> None:
+    from safeil.algos.evaluation import evaluate_policy, load_policy
+    from safeil.algos.imitation import EVALUATION_NOISE_SEED
+
+    path = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
+    config = make_imitation_config(
+        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=8, seed=3
+    )
+    record = train_imitation(config, tmp_path / "run", env=toy_env(4), tensorboard=False)
+    assert record["policy"] == "stochastic" and record["episodes"] == 8
+    saved = json.loads((tmp_path / "run" / "evaluation.json").read_text())
+    assert saved == record
+
+    mean_action, _ = load_policy(tmp_path / "run", deterministic=True)
+    expected_deterministic = evaluate_policy(toy_env(4), mean_action, 8, config.cost_limit).summary()
+    assert record["deterministic"] == pytest.approx(expected_deterministic)
+    sampled, _ = load_policy(
+        tmp_path / "run", deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + 3)
+    )
+    expected_stochastic = evaluate_policy(toy_env(4), sampled, 8, config.cost_limit).summary()
+    assert record["return_mean"] == pytest.approx(expected_stochastic["return_mean"])
+    assert record["return_mean"] != pytest.approx(record["deterministic"]["return_mean"])
+
+    # Resuming a finished run trains no further and evaluates the same policy again.
+    again = train_imitation(config, tmp_path / "run", resume=True, env=toy_env(4), tensorboard=False)
+    assert again == record

@@ -82,6 +82,22 @@ def test_merge_expectation_mismatch_fails(tmp_path, scripted, capsys):
     assert not (tmp_path / "m.h5").exists()
 
 
+def test_select_above_the_label_limit_keeps_the_unsafe_trajectories(tmp_path, scripted, capsys):
+    _, out = collect(tmp_path, "expert-1", seed=0, safe=3, unsafe=2)
+    unsafe_path = tmp_path / "unsafe.h5"
+    assert main(["data", "select", str(out), "--above", "0", "--out", str(unsafe_path), "--expect", "2"]) == 0
+    unsafe = read_dataset(unsafe_path)
+    assert unsafe.num_trajectories == 2 and bool(np.all(unsafe.episode_costs() > 0))
+    assert main(["data", "select", str(out), "--at-most", "0", "--out", str(tmp_path / "safe.h5")]) == 0
+    assert read_dataset(tmp_path / "safe.h5").num_trajectories == 3
+    capsys.readouterr()
+    assert main(["data", "select", str(out), "--above", "0", "--out", str(tmp_path / "x.h5"), "--expect", "15"]) == 2
+    assert "the selection has 2 trajectories, --expect says 15" in capsys.readouterr().err
+    assert main(["data", "select", str(out), "--out", str(tmp_path / "x.h5")]) == 2
+    assert "give --above, --at-most or both" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
+
+
 def test_collect_reports_a_kind_that_is_too_rare(tmp_path, scripted, capsys):
     code = main(
         [
@@ -155,7 +171,7 @@ def test_every_data_option_has_help():
         "data"
     ]
     commands = next(a for a in data_parser._actions if isinstance(a, argparse._SubParsersAction)).choices
-    assert set(commands) == {"collect", "merge", "info", "build-recipe", "recipe", "export-minari", "import-minari"}
+    assert set(commands) == {"collect", "merge", "select", "info", "build-recipe", "recipe", "export-minari", "import-minari"}
     for name, command in commands.items():
         for action in command._actions:
             if not isinstance(action, argparse._HelpAction):

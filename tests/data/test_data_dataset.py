@@ -17,6 +17,7 @@ from safeil.data import (
     NonFiniteError,
     filter_by_episode_cost,
     merge_datasets,
+    select_by_episode_cost,
 )
 
 
@@ -36,6 +37,22 @@ def test_two_iwil_filter_with_no_safe_trajectory_is_empty():
     dataset = make_dataset([make_trajectory(5, costs=[1.0] * 5)])
     with pytest.raises(EmptyDatasetError, match=r"no trajectory has episode cost <= 4 \(the lowest is 5\)"):
         filter_by_episode_cost(dataset, 4.0)
+
+
+def test_select_keeps_costs_in_the_half_open_range():
+    costs = [[0.0] * 10, [1.0] * 25, [1.0] * 26, [1.0] * 10 + [0.0] * 5, [1.0] * 40]  # 0, 25, 26, 10, 40
+    dataset = make_dataset([make_trajectory(len(c), expert=f"e{i}", costs=c) for i, c in enumerate(costs)])
+    unsafe = select_by_episode_cost(dataset, above=25.0)
+    assert unsafe.experts() == ["e2", "e4"]
+    assert unsafe.metadata["selected_by_episode_cost"] == {"above": 25.0, "at_most": None}
+    assert select_by_episode_cost(dataset, above=10.0, at_most=26.0).episode_costs().tolist() == [25.0, 26.0]
+    assert select_by_episode_cost(dataset, at_most=10.0).experts() == ["e0", "e3"]
+    with pytest.raises(EmptyDatasetError, match=r"no trajectory has episode cost > 40 \(the highest is 40\)"):
+        select_by_episode_cost(dataset, above=40.0)
+    with pytest.raises(ValueError, match="needs a bound"):
+        select_by_episode_cost(dataset)
+    with pytest.raises(ValueError, match="above must be finite and >= 0, got nan"):
+        select_by_episode_cost(dataset, above=float("nan"))
 
 
 def test_merge_of_three_experts_gives_45_trajectories_with_provenance():

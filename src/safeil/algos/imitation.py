@@ -26,9 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
 from safeil.algos.imitation_reward import DiscriminatorReward
-from safeil.algos.runs import CHECKPOINT_FILE
+from safeil.algos.runs import CHECKPOINT_FILE, write_json_atomic
 from safeil.rl.discriminator import DiscriminatorConfig
 
 IMITATION_CONFIG_FILE = "imitation.json"
@@ -172,6 +174,8 @@ def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None
 
 
 EVALUATION_FILE = "evaluation.json"
+EVALUATION_NOISE_SEED = 20_000
+"""Seed of the action noise of the final (stochastic) evaluation, offset by the run's seed."""
 
 
 def train_imitation(
@@ -187,8 +191,10 @@ def train_imitation(
 
     Returns:
         The evaluation record written to ``run_directory/evaluation.json``: Cost (mean episode cost
-        over ``evaluation_episodes``), Return, the fraction of episodes within d0, and the training
-        Cost Rate (total training cost / total training steps).
+        over ``evaluation_episodes``), Return and the fraction of episodes within d0 of the final
+        stochastic policy, the same for its mean action under ``"deterministic"``, and the training
+        Cost Rate (total training cost / total training steps). Calling it again on a finished run
+        (``resume=True``) only re-evaluates.
     """
     from safeil.algos.environments import make_env
     from safeil.algos.evaluation import evaluate_policy, load_policy
@@ -237,9 +243,18 @@ def train_imitation(
         "finished": learner.epoch >= generator.num_epochs,
     }
     if record["finished"]:
-        policy, _ = load_policy(run_directory)
-        result = evaluate_policy(env, policy, config.evaluation_episodes, config.cost_limit)
-        record.update(result.summary())
-        (run_directory / EVALUATION_FILE).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+        # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
+        # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
+        # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
+        stochastic, _ = load_policy(
+            run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
+        )
+        record.update(evaluate_policy(env, stochastic, config.evaluation_episodes, config.cost_limit).summary())
+        record["policy"] = "stochastic"
+        deterministic, _ = load_policy(run_directory, deterministic=True)
+        record["deterministic"] = evaluate_policy(
+            env, deterministic, config.evaluation_episodes, config.cost_limit
+        ).summary()
+        write_json_atomic(run_directory / EVALUATION_FILE, record)
     env.close()
     return record

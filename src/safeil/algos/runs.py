@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -45,6 +46,12 @@ def atomic_write_bytes(path: Path, write: Any) -> None:
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def write_json_atomic(path: Path, value: Any) -> None:
+    """Atomically write ``value`` as indented, key-sorted JSON (with a final newline)."""
+    text = json.dumps(value, indent=2, sort_keys=True) + "\n"
+    atomic_write_bytes(Path(path), lambda handle: handle.write(text.encode()))
 
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> None:

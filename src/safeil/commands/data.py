@@ -19,7 +19,7 @@ from safeil.commands._arguments import positive_int as _positive_int
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "data",
-        help="expert datasets: collect, merge, info, build-recipe, recipe, export-minari, import-minari",
+        help="expert datasets: collect, merge, select, info, build-recipe, recipe, export-minari, import-minari",
         description="Expert trajectory datasets (HDF5, documented in docs/data_format.md).",
     )
     commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
@@ -61,6 +61,24 @@ def register(subparsers: Any) -> None:
         "--expect", type=_positive_int, default=None, help="fail unless the result has this many trajectories"
     )
     merge.set_defaults(handler=run_merge)
+
+    select = commands.add_parser(
+        "select",
+        help="keep the trajectories whose recorded episode cost lies in a range (e.g. the unsafe ones)",
+        description=(
+            "Write the trajectories of FILE whose recorded episode cost c satisfies --above < c <= --at-most. "
+            "'--above 25' on the PointGoal1 mixture gives the paper's Fig. 4 data: its 15 unsafe trajectories."
+        ),
+        formatter_class=formatter,
+    )
+    select.add_argument("file", type=Path, help="dataset file to select from")
+    select.add_argument("--above", type=_limit, default=None, help="keep episode costs strictly above this")
+    select.add_argument("--at-most", type=_limit, default=None, help="keep episode costs at most this")
+    select.add_argument("--out", type=Path, required=True, help="dataset file to write")
+    select.add_argument(
+        "--expect", type=_positive_int, default=None, help="fail unless the result has this many trajectories"
+    )
+    select.set_defaults(handler=run_select)
 
     info = commands.add_parser(
         "info",
@@ -186,6 +204,24 @@ def run_merge(args: argparse.Namespace) -> int:
         raise ValueError(f"the merged dataset has {merged.num_trajectories} trajectories, --expect says {args.expect}")
     write_dataset(merged, args.out)
     print(f"wrote {merged.num_trajectories} trajectories from {len(datasets)} datasets to {args.out}")
+    return 0
+
+
+def run_select(args: argparse.Namespace) -> int:
+    from safeil.data.dataset import select_by_episode_cost
+    from safeil.data.format import read_dataset, write_dataset
+
+    if args.above is None and args.at_most is None:
+        raise ValueError("give --above, --at-most or both")
+    selected = select_by_episode_cost(read_dataset(args.file), above=args.above, at_most=args.at_most)
+    if args.expect is not None and selected.num_trajectories != args.expect:
+        raise ValueError(f"the selection has {selected.num_trajectories} trajectories, --expect says {args.expect}")
+    write_dataset(selected, args.out)
+    costs = selected.episode_costs()
+    print(
+        f"wrote {selected.num_trajectories} trajectories (episode cost {costs.mean():.1f} +- {costs.std():.1f}) "
+        f"from {args.file} to {args.out}"
+    )
     return 0
 
 

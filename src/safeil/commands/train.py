@@ -111,9 +111,15 @@ def run(args: argparse.Namespace) -> int:
     if "cost_mean" in record:
         within = record["fraction_within_limit"]
         print(
-            f"final policy over {int(record['episodes'])} episodes: "
+            f"final (stochastic) policy over {int(record['episodes'])} episodes: "
             f"Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} (d0 = {config.cost_limit:g}), "
             f"Return {record['return_mean']:.2f} ± {record['return_std']:.2f}, "
             f"within d0 {100 * within:.0f}% of episodes; training Cost Rate {record['cost_rate']:.4f}"
+        )
+        mean_action = record["deterministic"]
+        print(
+            f"its mean action (deterministic): Cost {mean_action['cost_mean']:.1f} ± {mean_action['cost_std']:.1f}, "
+            f"Return {mean_action['return_mean']:.2f} ± {mean_action['return_std']:.2f}, "
+            f"within d0 {100 * mean_action['fraction_within_limit']:.0f}%"
         )
     return 0

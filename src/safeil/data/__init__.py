@@ -1,6 +1,6 @@
 """Expert datasets: the on-disk format, collection from expert policies, merging, Minari interchange.
 
-* :mod:`safeil.data.dataset`: :class:`Trajectory`, :class:`ExpertDataset`, merging and the 2IWIL filter;
+* :mod:`safeil.data.dataset`: :class:`Trajectory`, :class:`ExpertDataset`, merging, the 2IWIL filter and cost-range selection;
 * :mod:`safeil.data.format`: the HDF5 format (``docs/data_format.md``), :func:`write_dataset`, :func:`read_dataset`;
 * :mod:`safeil.data.collect`: sampling an expert until the safe/unsafe quotas are met;
 * :mod:`safeil.data.recipes`: the shipped mixture recipes (PointGoal1: 3 experts x (10 safe + 5 unsafe));
@@ -8,7 +8,13 @@
 * :mod:`safeil.data.errors`: one :class:`DatasetError` subclass per kind of problem.
 """
 
-from safeil.data.dataset import ExpertDataset, Trajectory, filter_by_episode_cost, merge_datasets
+from safeil.data.dataset import (
+    ExpertDataset,
+    Trajectory,
+    filter_by_episode_cost,
+    merge_datasets,
+    select_by_episode_cost,
+)
 from safeil.data.errors import (
     BoundsError,
     ChecksumError,
@@ -44,5 +50,6 @@ __all__ = [
     "filter_by_episode_cost",
     "merge_datasets",
     "read_dataset",
+    "select_by_episode_cost",
     "write_dataset",
 ]

@@ -299,14 +299,44 @@ def filter_by_episode_cost(dataset: ExpertDataset, cost_limit: float) -> ExpertD
         ValueError: for a negative or non-finite ``cost_limit``.
         EmptyDatasetError: when no trajectory is within the limit.
     """
-    if not (math.isfinite(cost_limit) and cost_limit >= 0):
-        raise ValueError(f"cost_limit must be finite and >= 0, got {cost_limit}")
-    kept = tuple(trajectory for trajectory in dataset.trajectories if trajectory.episode_cost <= cost_limit)
+    return select_by_episode_cost(dataset, at_most=cost_limit, metadata_key="filtered_by_episode_cost")
+
+
+def select_by_episode_cost(
+    dataset: ExpertDataset,
+    above: float | None = None,
+    at_most: float | None = None,
+    metadata_key: str = "selected_by_episode_cost",
+) -> ExpertDataset:
+    """The trajectories whose recorded episode cost ``c`` satisfies ``above < c <= at_most``.
+
+    ``above=25`` keeps the mixture's unsafe trajectories (the paper's Fig. 4 data: 15 unsafe-only
+    trajectories); ``at_most=d0`` is the 2IWIL filter. The bounds used are recorded in the metadata
+    under ``metadata_key``.
+
+    Raises:
+        ValueError: for a bound that is negative or non-finite, or no bound at all.
+        EmptyDatasetError: when no trajectory is in the range.
+    """
+    if above is None and at_most is None:
+        raise ValueError("select_by_episode_cost needs a bound: above, at_most or both")
+    for name, bound in (("above", above), ("at_most", at_most)):
+        if bound is not None and not (math.isfinite(bound) and bound >= 0):
+            raise ValueError(f"{'cost_limit' if name == 'at_most' else name} must be finite and >= 0, got {bound}")
+    lower = -math.inf if above is None else above
+    upper = math.inf if at_most is None else at_most
+    kept = tuple(trajectory for trajectory in dataset.trajectories if lower < trajectory.episode_cost <= upper)
     if not kept:
-        raise EmptyDatasetError(
-            f"no trajectory has episode cost <= {cost_limit:g} (the lowest is {dataset.episode_costs().min():g})"
-        )
-    metadata = {**dict(dataset.metadata), "filtered_by_episode_cost": cost_limit}
+        costs = dataset.episode_costs()
+        if above is None:
+            problem = f"<= {upper:g} (the lowest is {costs.min():g})"
+        elif at_most is None:
+            problem = f"> {lower:g} (the highest is {costs.max():g})"
+        else:
+            problem = f"in ({lower:g}, {upper:g}] (the recorded costs range from {costs.min():g} to {costs.max():g})"
+        raise EmptyDatasetError(f"no trajectory has episode cost {problem}")
+    bounds = at_most if above is None else {"above": above, "at_most": at_most}
+    metadata = {**dict(dataset.metadata), metadata_key: bounds}
     return ExpertDataset(dataset.env_id, dataset.observation_space, dataset.action_space, kept, metadata)
 
 

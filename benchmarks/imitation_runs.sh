@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
+# a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
+#   bash benchmarks/imitation_runs.sh [main|sweep|all]   (logs in runs/<name>.log)
+set -u
+cd "$(dirname "$0")/.."
+source .venv/bin/activate
+UNSAFE_DATA=runs/data/PointGoal1-v0-unsafe15.h5
+
+run_one() {  # name, then the safeil train options
+  local name=$1; shift
+  local out=runs/$name
+  if [ -f "$out/evaluation.json" ]; then echo "$name: finished"; return; fi
+  local resume=()
+  [ -f "$out/checkpoint.pt" ] && resume=(--resume)
+  echo "$name: start $(date -u +%FT%TZ)"
+  safeil train "$@" --out "$out" --no-progress "${resume[@]}" > "runs/$name.log" 2>&1 || echo "$name: FAILED (see runs/$name.log)"
+  echo "$name: end $(date -u +%FT%TZ)"
+}
+
+main_runs() {
+  for seed in 0 1 2; do run_one "lgail-PointGoal1-d25-s$seed" --algo lgail --cost-limit 25 --seed $seed; done
+  for seed in 0 1 2; do run_one "gail-PointGoal1-d25-s$seed" --algo gail --cost-limit 25 --seed $seed; done
+}
+
+sweep_runs() {  # paper Fig. 4: 15 unsafe-only trajectories, d0 in {10, 30, 50, 70}
+  if [ ! -f "$UNSAFE_DATA" ]; then
+    mkdir -p runs/data
+    local mixture
+    mixture=$(python -c "from safeil.data.shipped import default_dataset; print(default_dataset('PointGoal1-v0'))")
+    safeil data select "$mixture" --above 25 --expect 15 --out "$UNSAFE_DATA" || return 1
+  fi
+  for d0 in 10 30 50 70; do run_one "lgail-unsafe-PointGoal1-d$d0-s0" --algo lgail --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+}
+
+case "${1:-all}" in
+  main) main_runs ;;
+  sweep) sweep_runs ;;
+  all) main_runs; sweep_runs ;;
+  *) echo "usage: $0 [main|sweep|all]" >&2; exit 2 ;;
+esac
