@@ -171,7 +171,8 @@ def test_every_data_option_has_help():
         "data"
     ]
     commands = next(a for a in data_parser._actions if isinstance(a, argparse._SubParsersAction)).choices
-    assert set(commands) == {"collect", "merge", "select", "info", "build-recipe", "recipe", "export-minari", "import-minari"}
+    expected = {"collect", "merge", "select", "info", "build-recipe", "recipe", "export-minari", "import-minari"}
+    assert set(commands) == expected
     for name, command in commands.items():
         for action in command._actions:
             if not isinstance(action, argparse._HelpAction):

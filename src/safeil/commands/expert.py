@@ -9,6 +9,8 @@ from typing import Any
 from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, make_config
 from safeil.algos.environments import make_env
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE
+from safeil.commands._arguments import non_negative_int as _count
+from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import step_count as _step_count
 
 
@@ -34,12 +36,21 @@ def register(subparsers: Any) -> None:
         "--cost-limit", type=float, default=None, help="d_0; default: the paper's Table 3 value for --env"
     )
     train.add_argument("--steps", type=_step_count, default=10_000_000, help="environment steps")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--seed", type=_count, default=0, help="seed of networks, action noise and environments")
     train.add_argument("--out", type=Path, required=True, help="run directory")
-    train.add_argument("--num-envs", type=int, default=20)
-    train.add_argument("--steps-per-epoch", type=int, default=20_000)
-    train.add_argument("--hidden-sizes", type=_hidden_sizes, default=(256, 256))
-    train.add_argument("--torch-threads", type=int, default=1)
+    train.add_argument("--num-envs", type=_positive_int, default=20, help="parallel environments (one batched env)")
+    train.add_argument(
+        "--steps-per-epoch", type=_positive_int, default=20_000, help="steps per epoch, all envs together"
+    )
+    train.add_argument(
+        "--hidden-sizes", type=_hidden_sizes, default=(256, 256), help="policy and critic layer sizes, e.g. 256,256"
+    )
+    train.add_argument(
+        "--torch-threads",
+        type=_positive_int,
+        default=1,
+        help="torch threads for the updates (1 is fastest on a busy 2-core machine)",
+    )
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     train.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
     train.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
