@@ -16,10 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from safeil.commands._arguments import finite_float as _finite
+from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
 from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
+from safeil.report.sweep import aggregate_sweep, group_by_cost_limit, plot_cost_limit_sweep, sweep_markdown_table
 from safeil.report.tables import markdown_table, summarize_evaluations
 
 
@@ -62,6 +64,18 @@ def register(subparsers: Any) -> None:
         default=None,
         help="expert dataset (.h5) whose mean episode cost and return give the expert lines "
         "(--expert-cost/--expert-return override it; used only for figures of its environment)",
+    )
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="the paper's Fig. 4 instead: per environment and algorithm, one curve per cost limit d0, and a "
+        "table checking each final Cost against d0 + --tolerance",
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=_fraction,
+        default=0.1,
+        help="with --sweep: relative slack of the Cost <= d0 (1 + tolerance) check",
     )
     parser.add_argument("--pdf", action="store_true", help="also write each figure as PDF")
     parser.add_argument("--dpi", type=_positive_int, default=150, help="resolution of the PNG figures")
@@ -171,6 +185,49 @@ def write_reports(
     return tables, written
 
 
+def write_sweep_reports(
+    runs: Sequence[Run],
+    out: Path,
+    smooth_window: int = 1,
+    band: Band = "std",
+    tolerance: float = 0.1,
+    pdf: bool = False,
+    dpi: int = 150,
+) -> tuple[list[str], list[Path]]:
+    """Fig. 4 figures and tables for ``runs``, one of each per ``(env_id, algorithm)``.
+
+    Writes ``OUT/<env>_<algorithm>_sweep_curves.png`` (and ``.pdf``) and ``OUT/<env>_<algorithm>_sweep_table.md``.
+
+    Returns:
+        ``(tables, paths)``: the Markdown tables and the files written.
+    """
+    tables: list[str] = []
+    written: list[Path] = []
+    for (env_id, algorithm), runs_by_limit in group_by_cost_limit(runs).items():
+        stem = f"{re.sub(r'[^A-Za-z0-9._-]+', '_', env_id)}_{re.sub(r'[^A-Za-z0-9._-]+', '_', algorithm)}_sweep"
+        curves = aggregate_sweep(runs_by_limit, smooth_window)
+        if curves:
+            paths = [out / f"{stem}_curves.png"] + ([out / f"{stem}_curves.pdf"] if pdf else [])
+            written.extend(
+                plot_cost_limit_sweep(curves, env_id, algorithm, paths, band=band, smooth_window=smooth_window, dpi=dpi)
+            )
+        summaries = {}
+        for limit, members in runs_by_limit.items():
+            for run in members:
+                if not run.finished:
+                    _warn(f"{run.directory} has no evaluation.json (unfinished); excluded from the table")
+            evaluations = [run.evaluation for run in members if run.evaluation is not None]
+            if evaluations:
+                summaries[limit] = summarize_evaluations(algorithm, evaluations)
+        table = sweep_markdown_table(env_id, algorithm, summaries, tolerance)
+        table_path = out / f"{stem}_table.md"
+        table_path.parent.mkdir(parents=True, exist_ok=True)
+        table_path.write_text(table)
+        written.append(table_path)
+        tables.append(table)
+    return tables, written
+
+
 def run_report(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ReportWarning)
@@ -183,17 +240,28 @@ def run_report(args: argparse.Namespace) -> int:
                 except ImportError as error:
                     print(f"safeil report: error: {error}", file=sys.stderr)
                     return 2
-            tables, written = write_reports(
-                runs,
-                args.out,
-                smooth_window=args.smooth,
-                band=args.band,
-                expert_cost=args.expert_cost,
-                expert_return=args.expert_return,
-                expert_data=expert_data,
-                pdf=args.pdf,
-                dpi=args.dpi,
-            )
+            if args.sweep:
+                tables, written = write_sweep_reports(
+                    runs,
+                    args.out,
+                    smooth_window=args.smooth,
+                    band=args.band,
+                    tolerance=args.tolerance,
+                    pdf=args.pdf,
+                    dpi=args.dpi,
+                )
+            else:
+                tables, written = write_reports(
+                    runs,
+                    args.out,
+                    smooth_window=args.smooth,
+                    band=args.band,
+                    expert_cost=args.expert_cost,
+                    expert_return=args.expert_return,
+                    expert_data=expert_data,
+                    pdf=args.pdf,
+                    dpi=args.dpi,
+                )
         finally:
             for warning in caught:
                 if issubclass(warning.category, ReportWarning):
