@@ -1,0 +1,51 @@
+"""``safeil train`` end to end on the toy task: the run, its printed metrics, resume and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from test_imitation import toy_dataset
+
+from safeil.cli import main
+from safeil.data.format import write_dataset
+
+
+def train_arguments(data: Path, out: Path, *extra: str) -> list[str]:
+    return [
+        "train", "--env", "toy", "--data", str(data), "--cost-limit", "2", "--steps", "800", "--num-envs", "4",
+        "--steps-per-epoch", "400", "--eval-episodes", "4", "--out", str(out), "--no-progress", "--no-tensorboard",
+        *extra,
+    ]  # fmt: skip
+
+
+def test_train_prints_the_final_metrics_of_both_policies_and_resume_reevaluates(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
+    out = tmp_path / "run"
+    assert main(train_arguments(data, out)) == 0
+    printed = capsys.readouterr().out
+    record = json.loads((out / "evaluation.json").read_text())
+    assert record["algorithm"] == "lgail" and record["cost_limit"] == 2.0 and record["total_env_steps"] == 800
+    assert (
+        f"final (stochastic) policy over 4 episodes: Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} "
+        f"(d0 = 2), Return {record['return_mean']:.2f}"
+    ) in printed
+    assert f"its mean action (deterministic): Cost {record['deterministic']['cost_mean']:.1f}" in printed
+    assert [line.split(",")[0] for line in (out / "progress.csv").read_text().splitlines()[1:]] == ["1.0", "2.0"]
+
+    assert main(["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]) == 0
+    assert json.loads((out / "evaluation.json").read_text()) == record
+    assert len((out / "progress.csv").read_text().splitlines()) == 3  # no epoch added
+
+
+def test_train_errors_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    assert main(train_arguments(data, tmp_path / "a", "--cost-limit", "-1")) == 2
+    assert "cost_limit must be finite and >= 0, got -1.0" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "missing"), "--resume"]) == 2
+    assert "no checkpoint in" in capsys.readouterr().err
+    assert main(train_arguments(tmp_path / "absent.h5", tmp_path / "b")) == 2
+    assert "absent.h5" in capsys.readouterr().err
