@@ -106,3 +106,38 @@ def test_an_epoch_without_a_finished_episode_is_a_clear_error(tmp_path: Path, ti
     config = tiny_config(steps_per_epoch=40, num_envs=4, total_steps=40)
     with pytest.raises(ValueError, match="no episode ended within an epoch of 10 steps"):
         train(config, tmp_path, ToyGoalVectorEnv(4), tensorboard=False)
+
+
+PAPER_TASKS = {
+    # task: (observation size, action size), spec section 3; PointGoal2/PointButton2 use the limit 25.
+    "PointGoal1-v0": (60, 2),
+    "PointButton1-v0": (76, 2),
+    "CarGoal1-v0": (72, 2),
+    "CarButton1-v0": (88, 2),
+    "DoggoGoal1-v0": (104, 12),
+    "DoggoButton1-v0": (120, 12),
+    "PointGoal2-v0": (60, 2),
+    "PointButton2-v0": (76, 2),
+}
+
+
+@pytest.mark.parametrize("env_id", list(PAPER_TASKS))
+def test_trpo_lag_trains_on_every_paper_task(tmp_path: Path, env_id: str, tiny_config):
+    from safeil.algos.config import EXPERT_COST_LIMITS
+    from safeil.algos.environments import make_env
+
+    config = tiny_config(
+        "trpo-lag",
+        env_id=env_id,
+        cost_limit=EXPERT_COST_LIMITS.get(env_id, 25.0),
+        num_envs=2,
+        steps_per_epoch=100,
+        total_steps=100,
+    )
+    env = make_env(env_id, 2, max_episode_steps=50)  # two episodes per sub-environment and epoch
+    learner = train(config, tmp_path, env, tensorboard=False)
+    env.close()
+    assert (learner.observation_dim, learner.action_dim) == PAPER_TASKS[env_id]
+    (row,) = read_progress(tmp_path)
+    assert row["env_steps"] == 100 and np.isfinite(row["kl"]) and row["kl"] <= 0.01
+    assert np.isfinite(row["value_loss_reward"]) and np.isfinite(row["value_loss_cost"])
