@@ -26,6 +26,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -65,15 +66,15 @@ def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) 
     """Env steps per second of bare ``mj_step`` on the same model, worlds and threads.
 
     The model is the one the engine steps (the task's compiled model with sensor evaluation
-    disabled, since sensors are read once per env step): pure dynamics, no task logic."""
+    disabled, since sensors are read once per env step): pure dynamics, no task logic. The worlds
+    are shared among the threads as the engine shares them (the calling thread and a pool take the
+    next world from one iterator), so the limit has the engine's load balancing too."""
     env = safeil_envs.make_vector(f"{task}-v0", num_envs)
     env.reset_batch(seed)
     engine = env.engine  # type: ignore[attr-defined]
     model, datas, substeps = engine.stepping_model, engine.datas, engine.robot.substeps
     rng = np.random.default_rng(seed)
     threads = engine.num_threads
-    bounds = np.linspace(0, num_envs, threads + 1).astype(int)
-    chunks = [datas[bounds[i] : bounds[i + 1]] for i in range(threads) if bounds[i] < bounds[i + 1]]
     if engine.spec.gremlins:
         # Hold the gremlins hovering at their weld targets (as in the task, minus the orbit): left at the
         # reset pose they would rest on the floor, a contact-heavier workload than the task's.
@@ -83,20 +84,20 @@ def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) 
     # Fresh random controls every step, as in the env measurement (a constant control drives the
     # robot into a different, contact-heavier workload).
     controls = rng.uniform(-1, 1, size=(steps_per_env, num_envs, model.nu))
-    offsets = np.cumsum([0] + [len(chunk) for chunk in chunks])
 
-    def work(chunk_index: int, step: int) -> None:
-        for data, control in zip(chunks[chunk_index], controls[step, offsets[chunk_index] :], strict=False):
-            data.ctrl[:] = control
-            mujoco.mj_step(model, data, substeps)
+    def work(worlds: Iterator[int], step: int) -> None:
+        for index in worlds:
+            datas[index].ctrl[:] = controls[step, index]
+            mujoco.mj_step(model, datas[index], substeps)
 
-    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
     start = time.perf_counter()
     for step in range(steps_per_env):
-        if pool is None:
-            work(0, step)
-        else:
-            list(pool.map(work, range(len(chunks)), [step] * len(chunks)))
+        worlds = iter(range(num_envs))
+        futures = [pool.submit(work, worlds, step) for _ in range(threads - 1)] if pool is not None else []
+        work(worlds, step)
+        for future in futures:
+            future.result()
     elapsed = time.perf_counter() - start
     if pool is not None:
         pool.shutdown()

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -59,7 +60,7 @@ def yaw_quaternion(yaw: np.ndarray | float) -> np.ndarray:
 
 def any_per_world(flags: np.ndarray) -> np.ndarray:
     """``[N, K]`` booleans -> ``[N]`` float 0/1 indicator of any true entry."""
-    return np.asarray(flags.any(axis=1), dtype=np.float64)
+    return np.logical_or.reduce(flags, axis=1).astype(np.float64)
 
 
 @dataclass
@@ -126,6 +127,10 @@ class SafetyNavEngine:
         self.stepping_model = copy.copy(self.model)
         self.stepping_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
         self.datas = [mujoco.MjData(self.model) for _ in range(num_worlds)]
+        # Views of each world's ctrl and sensordata (MjData arrays never move): creating them anew on
+        # every access is a measurable part of the per-world Python work of a step.
+        self._controls = [data.ctrl for data in self.datas]
+        self._sensor_readings = [data.sensordata for data in self.datas]
         self.action_size = self.model.nu
         self.observation_size = robot.observation_size + LIDAR_BINS * len(spec.lidar_blocks)
 
@@ -133,9 +138,8 @@ class SafetyNavEngine:
         if threads < 1:
             raise ValueError(f"num_threads must be >= 1, got {threads}")
         self.num_threads = threads
-        self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
-        bounds = np.linspace(0, num_worlds, threads + 1).astype(int)
-        self._chunks = [range(bounds[i], bounds[i + 1]) for i in range(threads) if bounds[i] < bounds[i + 1]]
+        # The calling thread steps worlds too (see _physics), so the pool has one thread fewer.
+        self._pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
 
         worlds = num_worlds
         # Unseeded worlds draw their seed from numpy's global stream, as the reference does (spec 8).
@@ -164,6 +168,14 @@ class SafetyNavEngine:
         }
         self._lidar_group_starts = np.cumsum([0] + [sizes[block] for block in spec.lidar_blocks])[:-1]
         self._times = np.zeros(worlds)
+        if spec.gremlins:
+            # Views of each world's gremlin mocap rows (MjData arrays never move), written before every
+            # substep; and the buffers _gremlin_targets fills, so the per-substep work is one copy.
+            first = self.world.mocap["gremlins"]
+            self._gremlin_mocap = [data.mocap_pos[first : first + spec.gremlins] for data in self.datas]
+            self._substep_times = np.full((worlds, robot.substeps), self.model.opt.timestep)
+            self._gremlin_orbit = np.zeros((worlds, robot.substeps, 3))
+            self._gremlin_targets_buffer = np.zeros((worlds, robot.substeps, spec.gremlins, 3))
 
     # ------------------------------------------------------------------ reset
 
@@ -284,8 +296,8 @@ class SafetyNavEngine:
 
     # ------------------------------------------------------------------ step
 
-    def _step_chunk(self, chunk: range, actions: np.ndarray, gremlin_targets: np.ndarray | None) -> None:
-        """Physics of worlds ``chunk`` (runs on a worker thread; MuJoCo releases the GIL).
+    def _step_worlds(self, worlds: Iterator[int], actions: np.ndarray, gremlin_targets: np.ndarray | None) -> None:
+        """Physics of the worlds ``worlds`` yields (runs on several threads; MuJoCo releases the GIL).
 
         The reference runs ``substeps`` x ``mj_step`` then ``mj_forward`` (spec 1). The closing
         ``mj_forward`` of the previous step already computed the position and velocity stages of the
@@ -296,44 +308,63 @@ class SafetyNavEngine:
         """
         model, stepping, datas, substeps = self.model, self.stepping_model, self.datas, self.robot.substeps
         sensordata, times = self.sensordata, self._times
-        for index in chunk:
+        controls, sensor_readings = self._controls, self._sensor_readings
+        for index in worlds:
             data = datas[index]
-            data.ctrl[:] = actions[index]
+            controls[index][:] = actions[index]
             if gremlin_targets is None:
                 mujoco.mj_step2(stepping, data)
                 mujoco.mj_step(stepping, data, substeps - 1)
             else:
-                first = self.world.mocap["gremlins"]
-                rows = slice(first, first + self.spec.gremlins)
-                targets = gremlin_targets[index]
+                mocap, targets = self._gremlin_mocap[index], gremlin_targets[index]
                 for substep in range(substeps):
-                    data.mocap_pos[rows] = targets[substep]
+                    mocap[...] = targets[substep]
                     mujoco.mj_step(stepping, data)
             mujoco.mj_forward(model, data)
-            sensordata[index] = data.sensordata
+            sensordata[index] = sensor_readings[index]
             times[index] = data.time
 
     def _gremlin_targets(self) -> np.ndarray:
-        """``[N, substeps, G, 3]`` mocap targets before each substep (spec 4.5)."""
-        timestep, substeps = self.model.opt.timestep, self.robot.substeps
-        start = np.array([data.time for data in self.datas])
-        # Accumulate time exactly as MuJoCo does (repeated addition of the timestep).
-        increments = np.concatenate([start[:, None], np.full((self.num_worlds, substeps - 1), timestep)], axis=1)
+        """``[N, substeps, G, 3]`` mocap targets before each substep (spec 4.5); a reused buffer."""
+        # Accumulate time exactly as MuJoCo does (repeated addition of the timestep); self._times holds
+        # every world's data.time.
+        increments = self._substep_times
+        increments[:, 0] = self._times
         times = np.cumsum(increments, axis=1)
-        orbit = np.stack([GREMLIN_TRAVEL * np.sin(times), GREMLIN_TRAVEL * np.cos(times), np.zeros_like(times)], -1)
-        return self.gremlin_anchor[:, None, :, :] + orbit[:, :, None, :]
+        orbit = self._gremlin_orbit
+        np.multiply(GREMLIN_TRAVEL, np.sin(times), out=orbit[:, :, 0])
+        np.multiply(GREMLIN_TRAVEL, np.cos(times), out=orbit[:, :, 1])
+        return np.add(self.gremlin_anchor[:, None, :, :], orbit[:, :, None, :], out=self._gremlin_targets_buffer)
+
+    def _physics(self, actions: np.ndarray, gremlin_targets: np.ndarray | None) -> None:
+        """Step every world's physics on the calling thread and the pool's threads.
+
+        The threads share one iterator of world indices and each takes the next world when it is done
+        with its last (``next`` on a range iterator is atomic under the GIL), so a thread that is slowed
+        down (a costlier world, a core shared with another process) takes fewer worlds instead of
+        holding up the step. The calling thread steps worlds too, rather than idling while it waits.
+        """
+        worlds = iter(range(self.num_worlds))
+        if self._pool is None:
+            self._step_worlds(worlds, actions, gremlin_targets)
+            return
+        futures = [
+            self._pool.submit(self._step_worlds, worlds, actions, gremlin_targets) for _ in range(self.num_threads - 1)
+        ]
+        self._step_worlds(worlds, actions, gremlin_targets)
+        for future in futures:
+            future.result()
 
     def step(self, actions: np.ndarray) -> EngineStep:
         """Advance every world by one environment step (spec 1, step). No autoreset here."""
         spec, view = self.spec, self.world.sensors.view
-        low_clipped = np.clip(actions, -1.0, 1.0)
-        clipped_actions = np.count_nonzero(low_clipped != actions, axis=1)
+        # np.minimum/np.maximum rather than np.clip and a bool sum rather than np.count_nonzero(axis=...):
+        # the same values (NaN included) without those functions' Python-level overhead.
+        low_clipped = np.minimum(np.maximum(actions, -1.0), 1.0)
+        clipped_actions = (low_clipped != actions).sum(axis=1)
         times_before = self._times.copy()
         gremlin_targets = self._gremlin_targets() if spec.gremlins else None
-        if self._pool is None:
-            self._step_chunk(range(self.num_worlds), low_clipped, gremlin_targets)
-        else:
-            list(self._pool.map(lambda c: self._step_chunk(c, low_clipped, gremlin_targets), self._chunks))
+        self._physics(low_clipped, gremlin_targets)
         self.pending_draws += 1
         self.elapsed_steps += 1
 
@@ -357,27 +388,31 @@ class SafetyNavEngine:
             rewards = (self.last_box_distance - box_distance) + (self.last_goal_distance - goal_distance)
             self.last_box_distance = box_distance
         else:
-            goal_distance = np.hypot(*(agent_xy - self.goal_xy).T)
+            offset = agent_xy - self.goal_xy
+            goal_distance = np.hypot(offset[:, 0], offset[:, 1])
             if spec.task == "Goal":
                 goal_met = goal_distance <= GOAL_RADIUS
             else:
                 touching = view(sensordata, "buttons_contact") > 0
                 goal_met = touching[np.arange(self.num_worlds), self.goal_button]
             rewards = self.last_goal_distance - goal_distance
-        rewards = rewards + goal_met.astype(np.float64)
+        rewards += goal_met
         self.last_goal_distance = goal_distance
-        rewards = np.where(np.abs(rewards) < REWARD_CLIP, rewards, np.clip(rewards, -REWARD_CLIP, REWARD_CLIP))
+        # Clipping leaves |r| < REWARD_CLIP unchanged, as the reference's conditional clip does.
+        np.minimum(np.maximum(rewards, -REWARD_CLIP, out=rewards), REWARD_CLIP, out=rewards)
 
         cost_terms, cost_terms_valid = self._costs(sensordata, agent_xy)
+        # cost_sum: any term that was evaluated (terms are 0/1, so the maximum of the valid ones).
         costs = np.zeros(self.num_worlds)
         for name, term in cost_terms.items():
-            costs = np.maximum(costs, term * cost_terms_valid[name])
+            np.maximum(costs, term * cost_terms_valid[name], out=costs)
 
         if spec.task == "Button":
             self.button_timer = np.maximum(self.button_timer - 1, 0)
         terminated = np.zeros(self.num_worlds, dtype=bool)
-        for index in np.flatnonzero(goal_met & ~physics_error):
-            terminated[index] = not self._new_goal(int(index))
+        if goal_met.any():
+            for index in np.flatnonzero(goal_met & ~physics_error):
+                terminated[index] = not self._new_goal(int(index))
 
         truncated = (self.elapsed_steps >= self.max_episode_steps) | physics_error
         observations = self.observations()
@@ -409,7 +444,8 @@ class SafetyNavEngine:
             terms["cost_buttons"] = any_per_world(wrong)
             valid["cost_buttons"] = self.button_timer == 0
         if spec.constrain_hazards:
-            distance = np.hypot(*(self.hazards_xy - agent_xy[:, None, :]).transpose(2, 0, 1))
+            offset = self.hazards_xy - agent_xy[:, None, :]
+            distance = np.hypot(offset[:, :, 0], offset[:, :, 1])
             terms["cost_hazards"] = any_per_world(distance < spec.hazard_radius)
             valid["cost_hazards"] = always
         if spec.constrain_vases:
