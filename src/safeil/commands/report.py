@@ -22,7 +22,7 @@ from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_cur
 from safeil.report.labels import ordered_algorithms
 from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
 from safeil.report.sweep import aggregate_sweep, group_by_cost_limit, plot_cost_limit_sweep, sweep_markdown_table
-from safeil.report.tables import markdown_table, summarize_evaluations
+from safeil.report.tables import AlgorithmSummary, markdown_table, summarize_evaluations
 
 
 def register(subparsers: Any) -> None:
@@ -168,21 +168,30 @@ def write_reports(
         summaries = []
         unfinished: list[Path] = []
         for algorithm in ordered_algorithms(runs_by_algorithm):
-            members = runs_by_algorithm[algorithm]
-            for run in members:
-                if not run.finished:
-                    _warn(f"{run.directory} has no evaluation.json (unfinished); excluded from the table")
-                    unfinished.append(run.directory)
-            evaluations = [run.evaluation for run in members if run.evaluation is not None]
-            if evaluations:
-                summaries.append(summarize_evaluations(algorithm, evaluations))
+            summary = _summarize_finished(algorithm, runs_by_algorithm[algorithm], unfinished)
+            if summary is not None:
+                summaries.append(summary)
         table = markdown_table(env_id, cost_limit, summaries, unfinished)
-        table_path = out / f"{stem}_table.md"
-        table_path.parent.mkdir(parents=True, exist_ok=True)
-        table_path.write_text(table)
-        written.append(table_path)
+        written.append(_write_table(out / f"{stem}_table.md", table))
         tables.append(table)
     return tables, written
+
+
+def _summarize_finished(algorithm: str, members: Sequence[Run], unfinished: list[Path]) -> AlgorithmSummary | None:
+    """The table summary of ``members``' finished runs (None if none); unfinished ones are warned about
+    and appended to ``unfinished``."""
+    for run in members:
+        if not run.finished:
+            _warn(f"{run.directory} has no evaluation.json (unfinished); excluded from the table")
+            unfinished.append(run.directory)
+    evaluations = [run.evaluation for run in members if run.evaluation is not None]
+    return summarize_evaluations(algorithm, evaluations) if evaluations else None
+
+
+def _write_table(path: Path, table: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(table)
+    return path
 
 
 def write_sweep_reports(
@@ -213,17 +222,11 @@ def write_sweep_reports(
             )
         summaries = {}
         for limit, members in runs_by_limit.items():
-            for run in members:
-                if not run.finished:
-                    _warn(f"{run.directory} has no evaluation.json (unfinished); excluded from the table")
-            evaluations = [run.evaluation for run in members if run.evaluation is not None]
-            if evaluations:
-                summaries[limit] = summarize_evaluations(algorithm, evaluations)
+            summary = _summarize_finished(algorithm, members, [])
+            if summary is not None:
+                summaries[limit] = summary
         table = sweep_markdown_table(env_id, algorithm, summaries, tolerance)
-        table_path = out / f"{stem}_table.md"
-        table_path.parent.mkdir(parents=True, exist_ok=True)
-        table_path.write_text(table)
-        written.append(table_path)
+        written.append(_write_table(out / f"{stem}_table.md", table))
         tables.append(table)
     return tables, written
 

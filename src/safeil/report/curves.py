@@ -251,6 +251,51 @@ PAPER_STYLE: dict[str, Any] = {
 """matplotlib rc settings of the figures: fonts readable at the width of a column."""
 
 
+def seeds_label(count: int) -> str:
+    """``"1 seed"``, ``"3 seeds"``: the legend's note of how many seeds make a curve."""
+    return f"{count} seed{'' if count == 1 else 's'}"
+
+
+def max_seeds(curves: Mapping[str, Mapping[Any, AggregatedCurve]], key: Any) -> int:
+    """The most seeds any panel's curve of ``key`` has (a seed may lack a column)."""
+    return max(by_key[key].num_seeds for by_key in curves.values() if key in by_key)
+
+
+def draw_panels(
+    axes: Sequence[Any],
+    metrics: Sequence[Metric],
+    curves: Mapping[str, Mapping[Any, AggregatedCurve]],
+    colors: Mapping[Any, str],
+    band: Band,
+) -> None:
+    """On each metric's axis: every curve's band, then every curve's mean, in the order of ``curves``;
+    then the panel's title and labels. ``curves[column]`` maps a key (an algorithm, a cost limit) to
+    its curve, ``colors`` the same keys to colours."""
+    for axis, metric in zip(axes, metrics, strict=True):
+        drawn = curves[metric.column]
+        # Every band before any mean line, so no band hides another curve's mean.
+        for key, curve in drawn.items():
+            lower, upper = curve.band(band)
+            axis.fill_between(curve.steps, lower, upper, color=colors[key], alpha=0.2, linewidth=0)
+        for key, curve in drawn.items():
+            axis.plot(curve.steps, curve.mean, color=colors[key], linewidth=1.8)
+        axis.set_title(metric.title)
+        axis.set_xlabel("environment steps")
+        axis.set_ylabel(metric.axis_label)
+        axis.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
+
+
+def save_figure(figure: Any, paths: Sequence[Path], dpi: int) -> list[Path]:
+    """Write ``figure`` to each path (the format follows the suffix), creating folders; the paths."""
+    written = []
+    for path in paths:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        figure.savefig(path, dpi=dpi)
+        written.append(path)
+    return written
+
+
 def plot_learning_curves(
     curves: Mapping[str, Mapping[str, AggregatedCurve]],
     env_id: str,
@@ -292,40 +337,29 @@ def plot_learning_curves(
         raise ValueError(f"no curves to draw for {env_id} (d0 {cost_limit:g})")
     algorithms = ordered_algorithms(name for metric in metrics for name in curves[metric.column])
     colors = algorithm_colors(algorithms)
-    seeds = {
-        name: max(curves[metric.column][name].num_seeds for metric in metrics if name in curves[metric.column])
-        for name in algorithms
-    }
-    written: list[Path] = []
     with matplotlib.rc_context(PAPER_STYLE):  # type: ignore[arg-type]
         figure = Figure(figsize=(5.0 * len(metrics), 4.4), layout="constrained")
         FigureCanvasAgg(figure)
         axes = figure.subplots(1, len(metrics), squeeze=False)[0]
+        ordered = {
+            metric.column: {name: curves[metric.column][name] for name in algorithms if name in curves[metric.column]}
+            for metric in metrics
+        }
+        draw_panels(axes, metrics, ordered, colors, band)
         for axis, metric in zip(axes, metrics, strict=True):
-            drawn = [curves[metric.column][name] for name in algorithms if name in curves[metric.column]]
-            # Every band before any mean line, so no band hides another algorithm's mean.
-            for curve in drawn:
-                lower, upper = curve.band(band)
-                axis.fill_between(curve.steps, lower, upper, color=colors[curve.algorithm], alpha=0.2, linewidth=0)
-            for curve in drawn:
-                axis.plot(curve.steps, curve.mean, color=colors[curve.algorithm], linewidth=1.8)
             if metric.column == "episode_cost":
                 axis.axhline(cost_limit, color="black", linestyle="--", linewidth=1.4)
                 if expert_cost is not None:
                     axis.axhline(expert_cost, color="dimgray", linestyle=":", linewidth=1.8)
             if metric.column == "episode_return" and expert_return is not None:
                 axis.axhline(expert_return, color="dimgray", linestyle=":", linewidth=1.8)
-            axis.set_title(metric.title)
-            axis.set_xlabel("environment steps")
-            axis.set_ylabel(metric.axis_label)
-            axis.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
         handles: list[Line2D | Patch] = [
             Line2D(
                 [],
                 [],
                 color=colors[name],
                 linewidth=1.8,
-                label=f"{algorithm_label(name)} ({seeds[name]} seed{'' if seeds[name] == 1 else 's'})",
+                label=f"{algorithm_label(name)} ({seeds_label(max_seeds(ordered, name))})",
             )
             for name in algorithms
         ]
@@ -342,9 +376,4 @@ def plot_learning_curves(
         figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4), frameon=False)
         smoothing = f", moving average over {smooth_window} epochs" if smooth_window > 1 else ""
         figure.suptitle(f"{env_id} (cost limit d0 = {cost_limit:g}{smoothing})")
-        for path in paths:
-            path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            figure.savefig(path, dpi=dpi)
-            written.append(path)
-    return written
+        return save_figure(figure, paths, dpi)

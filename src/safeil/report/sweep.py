@@ -12,7 +12,19 @@ import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from safeil.report.curves import BAND_DESCRIPTIONS, BANDS, METRICS, PAPER_STYLE, AggregatedCurve, Band, aggregate_metric
+from safeil.report.curves import (
+    BAND_DESCRIPTIONS,
+    BANDS,
+    METRICS,
+    PAPER_STYLE,
+    AggregatedCurve,
+    Band,
+    aggregate_metric,
+    draw_panels,
+    max_seeds,
+    save_figure,
+    seeds_label,
+)
 from safeil.report.labels import COLORS, algorithm_label
 from safeil.report.runs import ReportWarning, Run
 from safeil.report.tables import AlgorithmSummary
@@ -89,35 +101,23 @@ def plot_cost_limit_sweep(
         raise ValueError(f"no curves to draw for {algorithm} on {env_id}")
     limits = sorted({limit for metric in metrics for limit in curves[metric.column]})
     colors = {limit: COLORS[index % len(COLORS)] for index, limit in enumerate(limits)}
-    written: list[Path] = []
     with matplotlib.rc_context(PAPER_STYLE):  # type: ignore[arg-type]
         figure = Figure(figsize=(5.0 * len(metrics), 4.4), layout="constrained")
         FigureCanvasAgg(figure)
         axes = figure.subplots(1, len(metrics), squeeze=False)[0]
+        ordered = {metric.column: dict(sorted(curves[metric.column].items())) for metric in metrics}
+        draw_panels(axes, metrics, ordered, colors, band)
         for axis, metric in zip(axes, metrics, strict=True):
-            drawn = curves[metric.column]
-            for limit, curve in drawn.items():
-                lower, upper = curve.band(band)
-                axis.fill_between(curve.steps, lower, upper, color=colors[limit], alpha=0.2, linewidth=0)
-            for limit, curve in drawn.items():
-                axis.plot(curve.steps, curve.mean, color=colors[limit], linewidth=1.8)
-                if metric.column == "episode_cost":
+            if metric.column == "episode_cost":
+                for limit in ordered[metric.column]:
                     axis.axhline(limit, color=colors[limit], linestyle="--", linewidth=1.2)
-            axis.set_title(metric.title)
-            axis.set_xlabel("environment steps")
-            axis.set_ylabel(metric.axis_label)
-            axis.ticklabel_format(axis="x", style="sci", scilimits=(0, 0), useMathText=True)
-        seeds = {
-            limit: max(curves[metric.column][limit].num_seeds for metric in metrics if limit in curves[metric.column])
-            for limit in limits
-        }
         handles: list[Line2D | Patch] = [
             Line2D(
                 [],
                 [],
                 color=colors[limit],
                 linewidth=1.8,
-                label=f"{algorithm_label(algorithm)} d0 = {limit:g} ({seeds[limit]} seed{'s' * (seeds[limit] != 1)})",
+                label=f"{algorithm_label(algorithm)} d0 = {limit:g} ({seeds_label(max_seeds(ordered, limit))})",
             )
             for limit in limits
         ]
@@ -126,12 +126,7 @@ def plot_cost_limit_sweep(
         figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3), frameon=False)
         smoothing = f", moving average over {smooth_window} epochs" if smooth_window > 1 else ""
         figure.suptitle(f"{algorithm_label(algorithm)} on {env_id} at several cost limits{smoothing}")
-        for path in paths:
-            path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            figure.savefig(path, dpi=dpi)
-            written.append(path)
-    return written
+        return save_figure(figure, paths, dpi)
 
 
 def sweep_markdown_table(
