@@ -30,7 +30,8 @@ sweep_runs() {  # paper Fig. 4: 15 unsafe-only trajectories, d0 in {10, 30, 50, 
     mixture=$(python -c "from safeil.data.shipped import default_dataset; print(default_dataset('PointGoal1-v0'))")
     safeil data select "$mixture" --above 25 --expect 15 --out "$UNSAFE_DATA" || return 1
   fi
-  for d0 in 10 70 30 50; do  # the extremes first run_one "lgail-unsafe-PointGoal1-d$d0-s0" --algo lgail --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+  # The extreme limits first.
+  for d0 in 10 70 30 50; do run_one "lgail-unsafe-PointGoal1-d$d0-s0" --algo lgail --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
 }
 
 case "${1:-all}" in
