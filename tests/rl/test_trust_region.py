@@ -109,9 +109,9 @@ def test_trpo_step_moves_mean_towards_positive_advantage_actions():
     actions = torch.randn(1000, 1)
     advantages = actions[:, 0].clone()  # larger actions are better
     batch = PolicyBatch(observations, actions, advantages, advantages, torch.zeros(1000), 0.0)
-    before = float(policy(observations)[0].mean())
+    before = float(policy(observations)[0].mean().detach())
     TRPOStep(TRPOConfig()).update(policy, batch, np.random.default_rng(0))
-    assert float(policy(observations)[0].mean()) > before
+    assert float(policy(observations)[0].mean().detach()) > before
 
 
 def test_invalid_trpo_config_messages():
