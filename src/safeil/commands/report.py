@@ -82,9 +82,14 @@ def register(subparsers: Any) -> None:
     parser.set_defaults(handler=run_report)
 
 
+def safe_file_name(text: str) -> str:
+    """``text`` with every character other than letters, digits, ``.``, ``_`` and ``-`` replaced by ``_``."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", text)
+
+
 def file_stem(env_id: str, cost_limit: float) -> str:
     """``<env>_d<limit>``: ``("PointGoal1-v0", 25.0)`` -> ``PointGoal1-v0_d25``; odd characters become ``_``."""
-    return re.sub(r"[^A-Za-z0-9._-]", "_", f"{env_id}_d{cost_limit:g}")
+    return safe_file_name(f"{env_id}_d{cost_limit:g}")
 
 
 def expert_levels_from_data(path: Path) -> tuple[str, float, float]:
@@ -213,7 +218,7 @@ def write_sweep_reports(
     tables: list[str] = []
     written: list[Path] = []
     for (env_id, algorithm), runs_by_limit in group_by_cost_limit(runs).items():
-        stem = f"{re.sub(r'[^A-Za-z0-9._-]+', '_', env_id)}_{re.sub(r'[^A-Za-z0-9._-]+', '_', algorithm)}_sweep"
+        stem = safe_file_name(f"{env_id}_{algorithm}_sweep")
         curves = aggregate_sweep(runs_by_limit, smooth_window)
         if curves:
             paths = [out / f"{stem}_curves.png"] + ([out / f"{stem}_curves.pdf"] if pdf else [])

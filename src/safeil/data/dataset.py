@@ -299,6 +299,8 @@ def filter_by_episode_cost(dataset: ExpertDataset, cost_limit: float) -> ExpertD
         ValueError: for a negative or non-finite ``cost_limit``.
         EmptyDatasetError: when no trajectory is within the limit.
     """
+    if not (math.isfinite(cost_limit) and cost_limit >= 0):
+        raise ValueError(f"cost_limit must be finite and >= 0, got {cost_limit}")
     return select_by_episode_cost(dataset, at_most=cost_limit, metadata_key="filtered_by_episode_cost")
 
 
@@ -322,7 +324,7 @@ def select_by_episode_cost(
         raise ValueError("select_by_episode_cost needs a bound: above, at_most or both")
     for name, bound in (("above", above), ("at_most", at_most)):
         if bound is not None and not (math.isfinite(bound) and bound >= 0):
-            raise ValueError(f"{'cost_limit' if name == 'at_most' else name} must be finite and >= 0, got {bound}")
+            raise ValueError(f"{name} must be finite and >= 0, got {bound}")
     lower = -math.inf if above is None else above
     upper = math.inf if at_most is None else at_most
     kept = tuple(trajectory for trajectory in dataset.trajectories if lower < trajectory.episode_cost <= upper)
