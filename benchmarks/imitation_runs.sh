@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -34,9 +34,14 @@ sweep_runs() {  # paper Fig. 4: 15 unsafe-only trajectories, d0 in {10, 30, 50, 
   for d0 in 10 70 30 50; do run_one "lgail-unsafe-PointGoal1-d$d0-s0" --algo lgail --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
 }
 
+pid_runs() {  # LGAIL with the PID multiplier at d0 = 25 (the oscillation of the last iterate, issue 4)
+  for seed in 0 1 2; do run_one "lgail-pid-PointGoal1-d25-s$seed" --algo lgail --multiplier pid --cost-limit 25 --seed $seed; done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
+  pid) pid_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|all]" >&2; exit 2 ;;
 esac

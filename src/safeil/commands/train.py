@@ -43,6 +43,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "built from the shipped experts on first use",
     )
     parser.add_argument("--cost-limit", type=float, default=25.0, help="the prescribed cost limit d0")
+    parser.add_argument(
+        "--multiplier",
+        choices=("gradient", "pid"),
+        default="gradient",
+        help="LGAIL's Lagrange multiplier: 'gradient' is Eq. 17 (Adam, init 1, lr 5e-2, paper Table 5); "
+        "'pid' is the PID Lagrangian (Stooke et al., 2020; OmniSafe's gains), which damps the oscillation "
+        "of the cost around d0. Only LGAIL has a multiplier",
+    )
     parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
     parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
@@ -72,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from safeil.algos.runs import CHECKPOINT_FILE, load_checkpoint
     from safeil.commands._progress import epoch_progress
     from safeil.data.shipped import default_dataset
+    from safeil.rl.multipliers import PIDMultiplierConfig
 
     out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
     if args.resume:
@@ -84,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
         for key in ("steps", "num_envs", "steps_per_epoch"):
             if getattr(args, key) is not None:
                 preset[key] = getattr(args, key)
+        if args.multiplier != "gradient" and args.algo != "lgail":
+            raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
         data = args.data if args.data is not None else default_dataset(args.env)
+        multiplier = {"multiplier": PIDMultiplierConfig()} if args.multiplier == "pid" else {}
         config = make_imitation_config(
             args.algo,
             data,
@@ -95,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
             num_envs=preset["num_envs"],
             steps_per_epoch=preset["steps_per_epoch"],
             seed=args.seed,
+            **multiplier,
         )
         completed = 0
     generator = config.generator
