@@ -24,14 +24,18 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
 from safeil.algos.imitation_reward import DiscriminatorReward
 from safeil.algos.runs import CHECKPOINT_FILE, write_json_atomic
+from safeil.rl.behavior_cloning import BehaviorCloningConfig
 from safeil.rl.discriminator import DiscriminatorConfig
+
+if TYPE_CHECKING:
+    from safeil.algos.onpolicy import Learner
 
 IMITATION_CONFIG_FILE = "imitation.json"
 RAIL_PENALTY = 5.0
@@ -55,6 +59,8 @@ class ImitationConfig:
     """2IWIL/IC-GAIL: imitate only the trajectories whose recorded episode cost is <= d0."""
     evaluation_episodes: int = 30
     """Episodes of the final evaluation (paper: 30)."""
+    behavior_cloning: BehaviorCloningConfig | None = None
+    """Initialise the generator by behaviour cloning on the expert pairs (None: the paper's random init)."""
 
     def __post_init__(self) -> None:
         if self.algorithm not in IMITATION_ALGORITHMS:
@@ -105,6 +111,7 @@ def make_imitation_config(
     data_path: str | Path,
     discriminator: DiscriminatorConfig | None = None,
     evaluation_episodes: int = 30,
+    behavior_cloning: BehaviorCloningConfig | None = None,
     **generator: Any,
 ) -> ImitationConfig:
     """The named variant with generator overrides (``env_id``, ``cost_limit``, ``total_steps``, ...)."""
@@ -116,6 +123,7 @@ def make_imitation_config(
         data_path=str(data_path),
         discriminator=discriminator or DiscriminatorConfig(),
         evaluation_episodes=evaluation_episodes,
+        behavior_cloning=behavior_cloning,
         **parts,
     )
 
@@ -133,6 +141,7 @@ def imitation_config_to_dict(config: ImitationConfig) -> dict[str, Any]:
         "penalty": config.penalty,
         "filter_by_episode_cost": config.filter_by_episode_cost,
         "evaluation_episodes": config.evaluation_episodes,
+        "behavior_cloning": None if config.behavior_cloning is None else dataclasses.asdict(config.behavior_cloning),
     }
 
 
@@ -149,6 +158,8 @@ def imitation_config_from_dict(data: dict[str, Any]) -> ImitationConfig:
         discriminator["hidden_sizes"] = tuple(int(size) for size in discriminator["hidden_sizes"])
     data["discriminator"] = DiscriminatorConfig(**discriminator)
     data["generator"] = config_from_dict(data["generator"])
+    if data.get("behavior_cloning") is not None:
+        data["behavior_cloning"] = BehaviorCloningConfig(**data["behavior_cloning"])
     return ImitationConfig(**data)
 
 
@@ -176,6 +187,49 @@ def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None
 EVALUATION_FILE = "evaluation.json"
 EVALUATION_NOISE_SEED = 20_000
 """Seed of the action noise of the final (stochastic) evaluation, offset by the run's seed."""
+
+
+BEHAVIOR_CLONING_FILE = "behavior_cloning.json"
+
+
+def initialize_by_behavior_cloning(
+    learner: Learner, env: Any, observations: np.ndarray, actions: np.ndarray, config: ImitationConfig
+) -> dict[str, Any]:
+    """Seed the running normaliser with the expert observations, clone the experts, evaluate the clone.
+
+    The normaliser keeps updating from the rollouts afterwards, starting from the experts'
+    statistics (weighted by their count), so the cloned policy sees the inputs it was fitted on.
+
+    Returns:
+        The record of ``behavior_cloning.json``: the loss per epoch and a ``config.evaluation_episodes``
+        evaluation of the cloned (stochastic) policy, the generator's starting point.
+    """
+    from safeil.algos.evaluation import evaluate_policy
+    from safeil.rl.behavior_cloning import clone_behavior
+    from safeil.rl.networks import PolicySnapshot
+
+    assert config.behavior_cloning is not None
+    learner.normalizer.update(observations)
+    losses = clone_behavior(
+        learner.policy,
+        learner.normalizer.normalize(observations),
+        actions,
+        config.behavior_cloning,
+        seed=config.generator.seed,
+    )
+    snapshot = PolicySnapshot(learner.policy)
+    noise = np.random.default_rng(EVALUATION_NOISE_SEED + config.generator.seed)
+    low, high = np.asarray(learner.action_low), np.asarray(learner.action_high)
+
+    def cloned_policy(raw_observations: np.ndarray) -> np.ndarray:
+        return np.clip(snapshot.sample(learner.normalizer.normalize(raw_observations), noise), low, high)
+
+    evaluation = evaluate_policy(env, cloned_policy, config.evaluation_episodes, config.cost_limit)
+    return {
+        "expert_pairs": int(len(observations)),
+        "losses": losses,
+        "evaluation": {**evaluation.summary(), "policy": "stochastic"},
+    }
 
 
 def train_imitation(
@@ -222,6 +276,16 @@ def train_imitation(
             raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
         run_directory.mkdir(parents=True, exist_ok=True)
         write_imitation_config(config, run_directory)
+    initialize = None
+    if config.behavior_cloning is not None:
+        observations, actions = used.state_action_pairs()
+
+        def initialize(learner: Learner) -> None:
+            write_json_atomic(
+                run_directory / BEHAVIOR_CLONING_FILE,
+                initialize_by_behavior_cloning(learner, env, observations, actions, config),
+            )
+
     learner = train(
         generator,
         run_directory,
@@ -231,6 +295,7 @@ def train_imitation(
         on_epoch=on_epoch,
         max_epochs=max_epochs,
         tensorboard=tensorboard,
+        initialize=initialize,
     )
     record: dict[str, Any] = {
         "algorithm": config.algorithm,

@@ -413,6 +413,7 @@ def train(
     on_epoch: Callable[[dict[str, float]], None] | None = None,
     max_epochs: int | None = None,
     tensorboard: bool = True,
+    initialize: Callable[[Learner], None] | None = None,
 ) -> Learner:
     """Train ``config`` on ``env``, logging to and checkpointing in ``run_directory``.
 
@@ -425,6 +426,8 @@ def train(
         on_epoch: called with each epoch's metrics (progress bars).
         max_epochs: stop after this many epochs in this call (tests; interrupted runs).
         tensorboard: also write TensorBoard scalars.
+        initialize: called once on the fresh learner of a new run, before the first epoch (behaviour
+            cloning); a resumed run has its initialised state in the checkpoint already.
 
     Returns:
         The learner after the last epoch run.
@@ -446,6 +449,8 @@ def train(
             raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
         run_directory.mkdir(parents=True, exist_ok=True)
         config_path.write_text(config_to_json(config) + "\n")
+        if initialize is not None:
+            initialize(learner)
 
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)

@@ -57,6 +57,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--steps-per-epoch", type=int, default=None, help="steps per epoch, all envs together (overrides --preset)"
     )
+    parser.add_argument(
+        "--bc-epochs",
+        type=int,
+        default=0,
+        help="initialise the generator by behaviour cloning on the expert pairs for this many epochs "
+        "(0: the paper's random initialisation); the clone's own evaluation goes to RUN/behavior_cloning.json",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
     parser.add_argument("--eval-episodes", type=int, default=30, help="episodes of the final evaluation")
     parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
@@ -80,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from safeil.algos.runs import CHECKPOINT_FILE, load_checkpoint
     from safeil.commands._progress import epoch_progress
     from safeil.data.shipped import default_dataset
+    from safeil.rl.behavior_cloning import BehaviorCloningConfig
     from safeil.rl.multipliers import PIDMultiplierConfig
 
     out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
@@ -96,11 +104,15 @@ def run(args: argparse.Namespace) -> int:
         if args.multiplier != "gradient" and args.algo != "lgail":
             raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
         data = args.data if args.data is not None else default_dataset(args.env)
-        multiplier = {"multiplier": PIDMultiplierConfig()} if args.multiplier == "pid" else {}
+        multiplier: dict[str, Any] = {"multiplier": PIDMultiplierConfig()} if args.multiplier == "pid" else {}
+        if args.bc_epochs < 0:
+            raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
+        behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
         config = make_imitation_config(
             args.algo,
             data,
             evaluation_episodes=args.eval_episodes,
+            behavior_cloning=behavior_cloning,
             env_id=args.env,
             cost_limit=args.cost_limit,
             total_steps=preset["steps"],
