@@ -49,3 +49,29 @@ def test_train_errors_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFix
     assert "no checkpoint in" in capsys.readouterr().err
     assert main(train_arguments(tmp_path / "absent.h5", tmp_path / "b")) == 2
     assert "absent.h5" in capsys.readouterr().err
+
+
+def test_behavior_cloning_initialises_the_generator_once_and_is_recorded(tmp_path: Path) -> None:
+    data = write_dataset(toy_dataset(4), tmp_path / "toy.h5")
+    out = tmp_path / "run"
+    assert main(train_arguments(data, out, "--bc-epochs", "200", "--steps", "400")) == 0
+    record = json.loads((out / "behavior_cloning.json").read_text())
+    assert record["expert_pairs"] == 4 * 50 and len(record["losses"]) == 200
+    assert record["losses"][-1] < record["losses"][0]
+    assert record["evaluation"]["episodes"] == 4 and record["evaluation"]["policy"] == "stochastic"
+    # The straight-line expert reaches the goal; its clone, before any adversarial epoch, does too
+    # (an untrained policy, mean action ~0, collects a return of about 0).
+    assert record["evaluation"]["return_mean"] > 1.0
+    saved = json.loads((out / "imitation.json").read_text())
+    assert saved["behavior_cloning"] == {"epochs": 200, "learning_rate": 1e-3, "minibatch_size": 256}
+
+
+def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    assert main(train_arguments(data, tmp_path / "a", "--algo", "gail", "--multiplier", "pid")) == 2
+    assert "--multiplier pid: only lgail has a Lagrange multiplier, not gail" in capsys.readouterr().err
+    out = tmp_path / "pid"
+    assert main(train_arguments(data, out, "--multiplier", "pid", "--steps", "400")) == 0
+    assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "pid"
+    assert main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1")) == 2
+    assert "--bc-epochs must be >= 0, got -1" in capsys.readouterr().err
