@@ -2,6 +2,11 @@
 
 Spec section 4.4 (layout and goal placement) and 7.1 (goal resampling). The order and kind of every
 random draw is part of the specification: for the same seed the same layout results.
+
+Two implementations give the same layouts and leave the generator in the same state: the compiled loops of
+:mod:`safeil.envs.layout_kernel` (numba), used by :func:`sample_layout` and :func:`resample_goal` when numba
+is installed, and the pure-Python reference path :func:`sample_layout_python` / :func:`resample_goal_python`,
+the fallback without numba and the reference the kernels are tested against.
 """
 
 from __future__ import annotations
@@ -16,9 +21,17 @@ import numpy as np
 
 from safeil.envs.tasks import TaskSpec
 
+try:
+    from safeil.envs import layout_kernel
+except ImportError:  # numba is not installed: the pure-Python path does all the sampling
+    layout_kernel = None  # type: ignore[assignment]
+
 OBJECT_CANDIDATES = 100
 LAYOUT_ATTEMPTS = 10_000
 GOAL_CANDIDATES = 10_000
+
+# Whether sample_layout / resample_goal run the compiled kernels; False selects the pure-Python reference path.
+USE_KERNEL = layout_kernel is not None
 
 
 class LayoutError(RuntimeError):
@@ -218,8 +231,11 @@ def _first_valid(
     return None
 
 
-def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
-    """Sample a full layout: positions, yaws and the goal (spec 4.4).
+def sample_layout_python(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
+    """Sample a full layout: positions, yaws and the goal (spec 4.4), in Python (the reference path).
+
+    :func:`sample_layout` gives the same layout and leaves ``rng`` in the same state, faster where numba is
+    installed; this path is the reference it is tested against and the fallback without numba.
 
     Args:
         rng: the environment's single random stream; consumed in the reference's order.
@@ -298,8 +314,12 @@ def _resample_goal(stream: DoubleStream, layout: Layout, extents: float, goal_ke
     return None
 
 
-def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
-    """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place.
+def resample_goal_python(
+    rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float
+) -> np.ndarray | None:
+    """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place, in Python.
+
+    The reference path of :func:`resample_goal` (same goal, same generator state afterwards).
 
     Returns:
         The new goal xy, or ``None`` when 10000 candidates all failed (the episode then terminates).
@@ -307,4 +327,170 @@ def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, go
     stream = DoubleStream(rng)
     goal = _resample_goal(stream, layout, extents, goal_keepout)
     stream.sync()
+    return goal
+
+
+# ---------------------------------------------------------------------------------------------------- kernel path
+
+# Doubles drawn ahead by the kernel path at the start of a layout, per task and level: enough for
+# nearly every Goal and Push layout with its goal re-draw (at most ~150 and ~350 doubles over 300 seeds),
+# and for the typical Button layout (level 0: median ~360, 90th percentile ~1,400; levels 1 and 2: median
+# ~11,000, mean ~16,000, 90th percentile ~38,000). Each double drawn costs about 4 ns (and the used ones
+# as much again at the rewind); running out costs another draw and a re-run of the interrupted attempt.
+# For Button1, first blocks of 4096-12288 doubles were equally fast and 24,576 about 7 % slower.
+INITIAL_DOUBLES = {"Goal": (256, 256, 256), "Button": (2048, 8192, 8192), "Push": (512, 512, 512)}
+GOAL_REDRAW_DOUBLES = 256
+
+
+class DoubleBlock:
+    """Doubles of a ``RandomState`` drawn ahead in one array for the compiled kernels, then given back unused.
+
+    The array holds consecutive ``random_sample`` draws from the state saved at construction (a bulk draw
+    gives the same doubles as one-at-a-time draws, spec 4.4, 8); :meth:`extend` appends more of the same stream.
+    :meth:`sync` rewinds the generator to the saved state and re-draws the used count, so the stream continues
+    exactly where the reference's scalar draws would. One saved state is cheapest: ``get_state`` and
+    ``set_state`` each cost as much as drawing several thousand doubles.
+
+    Attributes:
+        array: every double drawn so far.
+    """
+
+    def __init__(self, rng: np.random.RandomState, size: int) -> None:
+        self.rng = rng
+        self._state = rng.get_state()
+        self._size = size
+        self.array = rng.random_sample(size)
+
+    def extend(self) -> None:
+        """Draw more: as many as the first block, or half as many as are drawn already when that is more."""
+        more = self.rng.random_sample(max(self._size, len(self.array) // 2))
+        self.array = np.concatenate([self.array, more])
+
+    def ensure(self, count: int) -> None:
+        """Draw ahead until at least ``count`` doubles are available."""
+        while len(self.array) < count:
+            self.extend()
+
+    def sync(self, used: int) -> None:
+        """Leave the generator exactly past the first ``used`` doubles."""
+        if used < len(self.array):
+            self.rng.set_state(self._state)
+            if used:
+                self.rng.random_sample(used)
+
+
+@functools.cache
+def _limit_matrix(keepouts: tuple[float, ...]) -> np.ndarray:
+    """``[n, n]`` squared limits of a placement order: ``[i, j]`` for object i checked against object j.
+
+    The same values as :func:`_object_limits` (the reference's threshold ``other_keepout + 0 + keepout``).
+    Shared by every layout of the order; the kernels only read it.
+    """
+    return np.array([[squared_limit(other + keepout) for other in keepouts] for keepout in keepouts])
+
+
+def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
+    """Sample a full layout: positions, yaws and the goal (spec 4.4).
+
+    Runs every layout attempt in one compiled kernel call (:func:`safeil.envs.layout_kernel.place_layout`)
+    when :data:`USE_KERNEL` is set, else :func:`sample_layout_python`; both give the same layout and leave
+    ``rng`` in the same state, bit for bit.
+
+    Args:
+        rng: the environment's single random stream; consumed in the reference's order.
+        spec: task content.
+        box_keepout: keep-out of the push box (0.2, or 0.125 for Car).
+
+    Raises:
+        LayoutError: after 10000 failed layout attempts.
+    """
+    if not USE_KERNEL:
+        return sample_layout_python(rng, spec, box_keepout)
+    order = placement_order(spec, box_keepout)
+    names = [name for name, _ in order]
+    keepouts = np.array([keepout for _, keepout in order])
+    positions = np.zeros((len(order), 2))
+    limits = _limit_matrix(tuple(keepouts.tolist()))
+    block = DoubleBlock(rng, INITIAL_DOUBLES[spec.task][spec.level])
+    position, attempt = 0, 0
+    while True:
+        status, position, attempt = layout_kernel.place_layout(
+            block.array,
+            position,
+            attempt,
+            LAYOUT_ATTEMPTS,
+            OBJECT_CANDIDATES,
+            float(spec.extents),
+            keepouts,
+            limits,
+            positions,
+        )
+        if status != layout_kernel.NEED_MORE:
+            break
+        # The kernel stopped at the start of the interrupted attempt; it resumes there with more doubles.
+        block.extend()
+    if status == layout_kernel.EXHAUSTED:
+        block.sync(position)
+        raise LayoutError(f"no valid {spec.task}{spec.level} layout after {LAYOUT_ATTEMPTS} attempts")
+    block.ensure(position + len(names))
+    angles = 2 * np.pi * block.array[position : position + len(names)]  # uniform(0, 2 pi): agent, then objects
+    position += len(names)
+    yaws = {name: float(angle) for name, angle in zip(names, angles, strict=True)}
+    layout = Layout(names=names, positions=positions, keepouts=keepouts, yaws=yaws)
+    if spec.task == "Button":
+        block.sync(position)
+        # The goal's sampled xy stays in the layout as a phantom reservation (spec 4.4).
+        layout.goal_button = int(rng.choice(spec.buttons))
+    else:
+        goal, position = _resample_goal_kernel(block, position, layout, spec.extents, spec.goal_keepout)
+        block.sync(position)
+        if goal is None:
+            raise LayoutError(f"no valid goal position after {GOAL_CANDIDATES} candidates")
+    return layout
+
+
+def _resample_goal_kernel(
+    block: DoubleBlock, position: int, layout: Layout, extents: float, goal_keepout: float
+) -> tuple[np.ndarray | None, int]:
+    """The goal re-draw of :func:`_resample_goal` in the compiled candidate loop, from ``block.array[position:]``.
+
+    Returns:
+        The new goal xy (or ``None`` after 10000 rejected candidates) and the position past the doubles used.
+    """
+    goal_index = layout.names.index("goal")
+    others = np.arange(len(layout.names)) != goal_index
+    placed_x, placed_y = layout.positions[others, 0], layout.positions[others, 1]
+    limits = np.array([squared_limit(keepout + goal_keepout) for keepout in layout.keepouts[others].tolist()])
+    # The same candidate rule as a layout object's, with the goal's keep-out (spec 4.4, goal placement).
+    low, high = -extents + goal_keepout, extents - goal_keepout
+    remaining = GOAL_CANDIDATES
+    while True:
+        start = position
+        status, position, x, y = layout_kernel.first_valid(
+            block.array, position, low, high - low, placed_x, placed_y, limits, len(limits), remaining
+        )
+        if status != layout_kernel.NEED_MORE:
+            break
+        remaining -= (position - start) // 2
+        block.extend()
+    if status == layout_kernel.FOUND:
+        layout.positions[goal_index] = (x, y)
+        return np.array((x, y)), position
+    return None, position
+
+
+def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
+    """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place.
+
+    Uses the compiled candidate loop when :data:`USE_KERNEL` is set, else :func:`resample_goal_python`; both
+    give the same goal and leave ``rng`` in the same state.
+
+    Returns:
+        The new goal xy, or ``None`` when 10000 candidates all failed (the episode then terminates).
+    """
+    if not USE_KERNEL:
+        return resample_goal_python(rng, layout, extents, goal_keepout)
+    block = DoubleBlock(rng, GOAL_REDRAW_DOUBLES)
+    goal, position = _resample_goal_kernel(block, 0, layout, extents, goal_keepout)
+    block.sync(position)
     return goal
