@@ -1,10 +1,11 @@
 """``safeil train``: safe imitation learning (LGAIL by default) from an expert dataset.
 
 With no options it runs LGAIL on PointGoal1 with the shipped experts' 45-trajectory mixture and a
-cost limit d0 = 25, for 3e6 environment steps; ``--preset demo`` is a short run (what ``make demo``
-shows). Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
-(Cost, Return, fraction of episodes within d0) plus the training Cost Rate, written to
-``RUN/evaluation.json``.
+cost limit d0 = 25, for 3e6 environment steps, starting from a behaviour-cloned policy
+(``--bc-epochs 0``: from a random policy, as the paper's Algorithm 1); ``--preset demo`` is a short
+run (what ``make demo`` shows). Runs are resumable (``--resume``) and end with a 30-episode
+evaluation of the final policy (Cost, Return, fraction of episodes within d0) plus the training Cost
+Rate, written to ``RUN/evaluation.json``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from safeil.commands._arguments import step_count as _step_count
+
+# Behaviour cloning before the adversarial phase (docs/results.md: on PointGoal1 it is what lets LGAIL
+# reach both d0 = 25 and a return >= 12 within 3e6 steps; the paper's random start stays at ~10).
+DEFAULT_BC_EPOCHS = 20
 
 PRESETS: dict[str, dict[str, Any]] = {
     # The paper-scale run: 3e6 steps (the paper's PointGoal1 curves), 10 envs x 1000-step episodes per epoch.
@@ -60,9 +65,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--bc-epochs",
         type=int,
-        default=0,
-        help="initialise the generator by behaviour cloning on the expert pairs for this many epochs "
-        "(0: the paper's random initialisation); the clone's own evaluation goes to RUN/behavior_cloning.json",
+        default=DEFAULT_BC_EPOCHS,
+        help="initialise the generator by behaviour cloning on the expert pairs for this many epochs; "
+        "0 starts from a random policy as the paper's Algorithm 1 does (LGAIL then meets d0 = 25 on "
+        "PointGoal1 but imitates worse in 3e6 steps, see docs/results.md); the clone's own evaluation "
+        "goes to RUN/behavior_cloning.json",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
     parser.add_argument("--eval-episodes", type=int, default=30, help="episodes of the final evaluation")
