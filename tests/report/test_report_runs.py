@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from safeil.report.labels import algorithm_label
 from safeil.report.runs import ReportWarning, group_runs, read_progress_columns, read_run, read_runs
 
 
@@ -29,6 +30,17 @@ def test_imitation_json_wins_over_the_generator_config(make_run: Callable[..., P
     assert run.finished and run.evaluation is not None and run.evaluation["cost_mean"] == 24.0
     assert run.num_epochs == 4
     np.testing.assert_array_equal(run.progress["episode_cost"], [30.0, 40.0, 50.0, 60.0])
+
+
+def test_a_behavior_cloned_start_is_its_own_algorithm(make_run: Callable[..., Path]):
+    directory = make_run("lgail", 1)
+    data = json.loads((directory / "imitation.json").read_text())
+    (directory / "imitation.json").write_text(json.dumps({**data, "behavior_cloning": {"epochs": 20}}))
+    assert read_run(directory).algorithm == "lgail+bc"
+    assert algorithm_label("lgail+bc") == "LGAIL (BC start)"
+    assert algorithm_label("2iwil+bc") == "2IWIL/IC-GAIL (BC start)"
+    (directory / "imitation.json").write_text(json.dumps({**data, "behavior_cloning": None}))
+    assert read_run(directory).algorithm == "lgail"
 
 
 def test_expert_run_reads_config_json(make_run: Callable[..., Path]):

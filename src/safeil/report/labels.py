@@ -37,7 +37,10 @@ COLORS = (
 
 
 def algorithm_label(algorithm: str) -> str:
-    """The paper's name of ``algorithm`` (``2iwil`` -> ``2IWIL/IC-GAIL``); unknown names in upper case."""
+    """The paper's name of ``algorithm`` (``2iwil`` -> ``2IWIL/IC-GAIL``, ``lgail+bc`` -> ``LGAIL (BC start)``);
+    unknown names in upper case."""
+    if algorithm.endswith("+bc"):
+        return f"{algorithm_label(algorithm.removesuffix('+bc'))} (BC start)"
     return ALGORITHM_LABELS.get(algorithm, algorithm.upper())
 
 

@@ -127,6 +127,10 @@ def _required(data: Mapping[str, Any], key: str, path: Path) -> Any:
     return data[key]
 
 
+BEHAVIOR_CLONING_SUFFIX = "+bc"
+"""Appended to the algorithm of runs whose generator started from behaviour cloning (``lgail+bc``)."""
+
+
 def _run_metadata(directory: Path) -> tuple[str, str, float, int]:
     """``(algorithm, env_id, cost_limit, seed)`` from ``imitation.json``, else ``config.json``."""
     imitation_path = directory / IMITATION_FILE
@@ -139,6 +143,9 @@ def _run_metadata(directory: Path) -> tuple[str, str, float, int]:
             raise ValueError(f"{imitation_path}: 'generator' must be an object, got {generator!r}")
         source: Mapping[str, Any] = generator
         source_path = imitation_path
+        if data.get("behavior_cloning") is not None:
+            # A behaviour-cloned start is a different recipe: its runs form their own group and curve.
+            algorithm = f"{algorithm}{BEHAVIOR_CLONING_SUFFIX}"
     elif config_path.is_file():
         data = _read_json(config_path)
         algorithm = _required(data, "algorithm", config_path)
