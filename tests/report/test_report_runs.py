@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safeil.report.labels import algorithm_label
+from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.runs import ReportWarning, group_runs, read_progress_columns, read_run, read_runs
 
 
@@ -39,6 +39,9 @@ def test_a_behavior_cloned_start_is_its_own_algorithm(make_run: Callable[..., Pa
     assert read_run(directory).algorithm == "lgail+bc"
     assert algorithm_label("lgail+bc") == "LGAIL (BC start)"
     assert algorithm_label("2iwil+bc") == "2IWIL/IC-GAIL (BC start)"
+    assert ordered_algorithms(["gail+bc", "trpo-lag", "lgail", "lgail+bc", "gail"]) == [
+        "lgail", "lgail+bc", "gail", "gail+bc", "trpo-lag"
+    ]  # fmt: skip
     (directory / "imitation.json").write_text(json.dumps({**data, "behavior_cloning": None}))
     assert read_run(directory).algorithm == "lgail"
 

@@ -45,10 +45,11 @@ def algorithm_label(algorithm: str) -> str:
 
 
 def ordered_algorithms(algorithms: Iterable[str]) -> list[str]:
-    """``algorithms`` without repeats: the paper's order first, then the others alphabetically."""
+    """``algorithms`` without repeats: the paper's order first (each with its BC-start variant right
+    after it), then the others alphabetically."""
     unique = set(algorithms)
-    known = [name for name in PAPER_ORDER if name in unique]
-    return known + sorted(unique - set(PAPER_ORDER))
+    known = [name for base in PAPER_ORDER for name in (base, f"{base}+bc") if name in unique]
+    return known + sorted(unique - set(known))
 
 
 def algorithm_colors(algorithms: Iterable[str]) -> dict[str, str]:
