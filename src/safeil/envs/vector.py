@@ -56,8 +56,10 @@ def validate_actions(actions: Any, num_envs: int, action_size: int) -> np.ndarra
     array = np.asarray(actions, dtype=np.float64)
     if array.shape != (num_envs, action_size):
         raise ValueError(f"actions must have shape ({num_envs}, {action_size}), got {array.shape}")
-    finite = np.isfinite(array).all(axis=1)
-    if not finite.all():
+    # One reduction over the whole batch in the common case (a ufunc reduce, without .all()'s wrapper);
+    # the per-sub-environment check only to name the culprit.
+    if not np.logical_and.reduce(np.isfinite(array), axis=None):
+        finite = np.isfinite(array).all(axis=1)
         bad = int(np.flatnonzero(~finite)[0])
         raise ValueError(f"action for sub-environment {bad} is not finite: {array[bad].tolist()}")
     return array
@@ -124,32 +126,36 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
         return self.engine.observations()
 
     def step_batch(self, actions: np.ndarray) -> VectorStep:
-        result, _ = self._step(actions)
-        return result
+        step, _ = self._step(actions, with_info=False)
+        return step
 
-    def _step(self, actions: Any) -> tuple[VectorStep, dict[str, Any]]:
+    def _step(self, actions: Any, with_info: bool = True) -> tuple[VectorStep, dict[str, Any]]:
+        """One batched step with same-step autoreset; the info dict only ``with_info`` (``step_batch``
+        has no use for it, and building it is a measurable part of a step's Python work)."""
         engine = self.engine
         checked = validate_actions(actions, self.num_envs, engine.action_size)
         raw = engine.step(checked)
         done = raw.terminated | raw.truncated
         observations = raw.observations
         final_observations = observations
-        if done.any():
+        if np.logical_or.reduce(done):
             finished = np.flatnonzero(done)
             final_observations = observations.copy()
             engine.reset_worlds(finished)
             observations[finished] = engine.observations(finished)
-        info: dict[str, Any] = {
-            "cost": raw.costs,
-            "goal_met": raw.goal_met,
-            "physics_error": raw.physics_error,
-            "action_clipped": raw.clipped_actions,
-            "final_obs": final_observations,
-            "_final_obs": done,
-        }
-        for name, term in raw.cost_terms.items():
-            info[name] = term * raw.cost_terms_valid[name]
-            info[f"_{name}"] = raw.cost_terms_valid[name]
+        info: dict[str, Any] = {}
+        if with_info:
+            info = {
+                "cost": raw.costs,
+                "goal_met": raw.goal_met,
+                "physics_error": raw.physics_error,
+                "action_clipped": raw.clipped_actions,
+                "final_obs": final_observations,
+                "_final_obs": done,
+            }
+            for name, term in raw.cost_terms.items():
+                info[name] = term * raw.cost_terms_valid[name]
+                info[f"_{name}"] = raw.cost_terms_valid[name]
         step = VectorStep(
             observations=observations,
             rewards=raw.rewards,
