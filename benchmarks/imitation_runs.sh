@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -43,6 +43,10 @@ bc_runs() {  # the generator initialised by behaviour cloning (20 epochs), d0 = 
   for seed in 0 1 2; do run_one "gail-bc-PointGoal1-d25-s$seed" --algo gail --bc-epochs 20 --cost-limit 25 --seed $seed; done
 }
 
+sweep_bc_runs() {  # paper Fig. 4 with the behaviour-cloned start (the default of safeil train since session 3)
+  for d0 in 10 70 30 50; do run_one "lgail-bc-unsafe-PointGoal1-d$d0-s0" --algo lgail --bc-epochs 20 --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+}
+
 strict_runs() {  # LGAIL (BC start) at d0 = 15, below the mixture's own mean cost (21.7); GAIL ignores d0
   for seed in 0 1; do run_one "lgail-bc-PointGoal1-d15-s$seed" --algo lgail --bc-epochs 20 --cost-limit 15 --seed $seed; done
 }
@@ -53,6 +57,7 @@ case "${1:-all}" in
   pid) pid_runs ;;
   bc) bc_runs ;;
   strict) strict_runs ;;
+  sweep-bc) sweep_bc_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|all]" >&2; exit 2 ;;
 esac
