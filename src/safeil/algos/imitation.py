@@ -208,7 +208,8 @@ def initialize_by_behavior_cloning(
     from safeil.rl.behavior_cloning import clone_behavior
     from safeil.rl.networks import PolicySnapshot
 
-    assert config.behavior_cloning is not None
+    if config.behavior_cloning is None:
+        raise ValueError(f"{config.algorithm} run has no behavior_cloning settings to initialise from")
     learner.normalizer.update(observations)
     losses = clone_behavior(
         learner.policy,
