@@ -449,11 +449,17 @@ def train(
             raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
         run_directory.mkdir(parents=True, exist_ok=True)
         config_path.write_text(config_to_json(config) + "\n")
-        if initialize is not None:
-            initialize(learner)
 
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(config.torch_threads)
+    if initialize is not None and not resume:
+        # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
+        # behaviour-cloned start must be the same for the same seed.
+        try:
+            initialize(learner)
+        except BaseException:
+            torch.set_num_threads(previous_threads)
+            raise
     log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
     try:
         epochs_run = 0
