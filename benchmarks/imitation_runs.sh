@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -51,6 +51,13 @@ strict_runs() {  # LGAIL (BC start) at d0 = 15, below the mixture's own mean cos
   for seed in 0 1; do run_one "lgail-bc-PointGoal1-d15-s$seed" --algo lgail --bc-epochs 20 --cost-limit 15 --seed $seed; done
 }
 
+pid_bc_runs() {  # the BC start with the PID multiplier: d0 = 10 on the unsafe-only data first, then d0 = 25, then Fig. 4
+  run_one "lgail-bc-pid-unsafe-PointGoal1-d10-s0" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit 10 --seed 0
+  [ "${PID_BC_ONLY_D10:-0}" = 1 ] && return
+  for seed in 0 1 2; do run_one "lgail-bc-pid-PointGoal1-d25-s$seed" --algo lgail --bc-epochs 20 --multiplier pid --cost-limit 25 --seed $seed; done
+  for d0 in 70 30 50; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s0" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
@@ -58,6 +65,7 @@ case "${1:-all}" in
   bc) bc_runs ;;
   strict) strict_runs ;;
   sweep-bc) sweep_bc_runs ;;
+  pid-bc) pid_bc_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|all]" >&2; exit 2 ;;
 esac
