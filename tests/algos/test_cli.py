@@ -35,6 +35,7 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
         (["--cost-limit", "-3"], "cost_limit must be finite and >= 0, got -3.0"),
         (["--cost-limit", "nan"], "cost_limit must be finite and >= 0, got nan"),
         (["--algo", "sac"], "unknown algorithm 'sac'"),
+        (["--cost-margin", "1.5"], "cost_margin must be a fraction in [0, 1), got 1.5"),
     ],
 )
 def test_bad_configs_are_clear_errors(tmp_path, capsys, arguments, message):

@@ -57,6 +57,8 @@ def test_json_round_trip(name: str):
         ({"cost_limit": -3.0}, "cost_limit must be finite and >= 0, got -3.0"),
         ({"cost_limit": math.inf}, "cost_limit must be finite and >= 0, got inf"),
         ({"cost_limit": math.nan}, "cost_limit must be finite and >= 0, got nan"),
+        ({"cost_margin": 1.0}, r"cost_margin must be a fraction in \[0, 1\), got 1.0"),
+        ({"cost_margin": -0.1}, r"cost_margin must be a fraction in \[0, 1\), got -0.1"),
         ({"steps_per_epoch": 1000, "num_envs": 3}, "must be a multiple of num_envs"),
         ({"gamma": 1.5}, r"gamma must be in \[0, 1\], got 1.5"),
         ({"num_envs": 0}, "num_envs must be an integer >= 1, got 0"),
@@ -76,3 +78,10 @@ def test_unknown_algorithm_and_unknown_keys():
     data["learning_rate_typo"] = 1.0
     with pytest.raises(ValueError, match=r"unknown config keys \['learning_rate_typo'\]"):
         config_from_dict(data)
+
+
+def test_cost_target_holds_back_the_margin():
+    assert OnPolicyConfig(cost_limit=25.0).cost_target == 25.0
+    assert OnPolicyConfig(cost_limit=25.0, cost_margin=0.1).cost_target == pytest.approx(22.5)
+    config = make_config("trpo-lag", cost_limit=40.0, cost_margin=0.25)
+    assert config_from_json(config_to_json(config)).cost_target == pytest.approx(30.0)

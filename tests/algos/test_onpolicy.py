@@ -141,3 +141,16 @@ def test_trpo_lag_trains_on_every_paper_task(tmp_path: Path, env_id: str, tiny_c
     (row,) = read_progress(tmp_path)
     assert row["env_steps"] == 100 and np.isfinite(row["kl"]) and row["kl"] <= 0.01
     assert np.isfinite(row["value_loss_reward"]) and np.isfinite(row["value_loss_cost"])
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.5])
+def test_the_multiplier_is_fed_the_cost_target(tmp_path: Path, margin: float, tiny_config):
+    # SGD with lr 1: lambda_1 = lambda_0 + (J_C - d0 (1 - margin)), J_C being epoch 1's logged cost.
+    from safeil.rl.multipliers import GradientMultiplierConfig
+
+    multiplier = GradientMultiplierConfig(initial_value=3.0, learning_rate=1.0, optimizer="sgd")
+    config = tiny_config("trpo-lag", total_steps=400, cost_limit=2.0, cost_margin=margin, multiplier=multiplier)
+    train(config, tmp_path, ToyGoalVectorEnv(4), tensorboard=False)
+    (row,) = read_progress(tmp_path)
+    expected = max(0.0, 3.0 + row["episode_cost"] - 2.0 * (1 - margin))
+    assert row["multiplier"] == pytest.approx(expected)

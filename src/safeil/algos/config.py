@@ -56,6 +56,11 @@ class OnPolicyConfig:
     """Environment id passed to ``safeil.algos.environments.make_env``."""
     cost_limit: float = 25.0
     """d_0: the bound on the mean undiscounted episode cost (paper Table 3)."""
+    cost_margin: float = 0.0
+    """Fraction of d_0 held back: the multiplier (and CPO's constraint) aims at
+    ``cost_target = d_0 (1 - cost_margin)``. A Lagrangian settles at J_C ~ its target *on average*, so
+    the final policy lands above d_0 about half the time; a margin makes "<= d_0" the likely outcome.
+    0 (the paper's setting) aims at d_0 itself. Metrics such as "episodes within limit" always use d_0."""
     total_steps: int = 10_000_000
     """Environment steps to train for (rounded up to whole epochs)."""
     steps_per_epoch: int = 20_000
@@ -115,6 +120,8 @@ class OnPolicyConfig:
             raise ValueError("env_id must be a non-empty environment id")
         if not (isinstance(self.cost_limit, int | float) and math.isfinite(self.cost_limit) and self.cost_limit >= 0):
             raise ValueError(f"cost_limit must be finite and >= 0, got {self.cost_limit}")
+        if not (isinstance(self.cost_margin, int | float) and 0.0 <= self.cost_margin < 1.0):
+            raise ValueError(f"cost_margin must be a fraction in [0, 1), got {self.cost_margin!r}")
         for name in ("total_steps", "steps_per_epoch", "num_envs", "critic_iterations"):
             _positive_int(name, getattr(self, name))
         _positive_int("critic_minibatch_size", self.critic_minibatch_size)
@@ -148,6 +155,11 @@ class OnPolicyConfig:
             )
         if isinstance(self.policy_step, CPOConfig) and self.multiplier is not None:
             raise ValueError("CPO handles the constraint in its step; multiplier must be None")
+
+    @property
+    def cost_target(self) -> float:
+        """The cost the constraint machinery aims at: d_0 (1 - cost_margin)."""
+        return self.cost_limit * (1.0 - self.cost_margin)
 
     @property
     def steps_per_env(self) -> int:

@@ -241,7 +241,7 @@ def make_policy_batch(
         reward_advantages=tensor(reward_advantages),
         cost_advantages=tensor(cost_advantages),
         # OmniSafe's CPO: the episode-cost violation expressed per step.
-        constraint_violation=(mean_episode_cost - config.cost_limit) / (mean_episode_length + 1e-8),
+        constraint_violation=(mean_episode_cost - config.cost_target) / (mean_episode_length + 1e-8),
     )
 
 
@@ -270,7 +270,7 @@ def run_epoch(
     mean_return, mean_cost, mean_length = episode_statistics(rollout)
     time_advantages = time.perf_counter() - start
 
-    multiplier = learner.multiplier.update(mean_cost, config.cost_limit)
+    multiplier = learner.multiplier.update(mean_cost, config.cost_target)
 
     start = time.perf_counter()
     batch = make_policy_batch(rollout, advantages, multiplier, mean_cost, mean_length, config)

@@ -35,6 +35,13 @@ def register(subparsers: Any) -> None:
     train.add_argument(
         "--cost-limit", type=float, default=None, help="d_0; default: the paper's Table 3 value for --env"
     )
+    train.add_argument(
+        "--cost-margin",
+        type=float,
+        default=0.0,
+        help="fraction of d_0 held back: the multiplier aims at d_0 (1 - margin), so the final policy ends "
+        "<= d_0 more often than the coin flip a Lagrangian aimed at d_0 itself gives; 0 is the paper's setting",
+    )
     train.add_argument("--steps", type=_step_count, default=10_000_000, help="environment steps")
     train.add_argument("--seed", type=_count, default=0, help="seed of networks, action noise and environments")
     train.add_argument("--out", type=Path, required=True, help="run directory")
@@ -96,6 +103,7 @@ def run_train(args: argparse.Namespace) -> int:
             args.algo,
             env_id=args.env,
             cost_limit=_cost_limit(args),
+            cost_margin=args.cost_margin,
             total_steps=args.steps,
             seed=args.seed,
             num_envs=args.num_envs,

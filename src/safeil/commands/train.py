@@ -49,6 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--cost-limit", type=float, default=25.0, help="the prescribed cost limit d0")
     parser.add_argument(
+        "--cost-margin",
+        type=float,
+        default=0.0,
+        help="fraction of d0 held back: the multiplier aims at d0 (1 - margin), so the final policy ends "
+        "<= d0 more often than the coin flip a Lagrangian aimed at d0 itself gives; 0 is the paper's setting",
+    )
+    parser.add_argument(
         "--multiplier",
         choices=("gradient", "pid"),
         default="gradient",
@@ -122,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
             behavior_cloning=behavior_cloning,
             env_id=args.env,
             cost_limit=args.cost_limit,
+            cost_margin=args.cost_margin,
             total_steps=preset["steps"],
             num_envs=preset["num_envs"],
             steps_per_epoch=preset["steps_per_epoch"],
