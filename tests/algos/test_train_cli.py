@@ -75,3 +75,15 @@ def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureF
     assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "pid"
     assert main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1")) == 2
     assert "--bc-epochs must be >= 0, got -1" in capsys.readouterr().err
+
+
+def test_cost_margin_reaches_the_generator_and_bad_margins_are_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "margin"
+    assert main(train_arguments(data, out, "--cost-margin", "0.2", "--steps", "400")) == 0
+    assert json.loads((out / "imitation.json").read_text())["generator"]["cost_margin"] == 0.2
+    assert json.loads((out / "evaluation.json").read_text())["cost_limit"] == 2.0  # counted against d0
+    assert main(train_arguments(data, tmp_path / "b", "--cost-margin", "-0.5")) == 2
+    assert "cost_margin must be a fraction in [0, 1), got -0.5" in capsys.readouterr().err
