@@ -46,6 +46,36 @@ def test_a_behavior_cloned_start_is_its_own_algorithm(make_run: Callable[..., Pa
     assert read_run(directory).algorithm == "lgail"
 
 
+def test_pid_multiplier_and_cost_margin_are_their_own_recipes(make_run: Callable[..., Path]):
+    directory = make_run("lgail", 1)
+    data = json.loads((directory / "imitation.json").read_text())
+    generator = {**data["generator"], "multiplier": {"kind": "pid"}, "cost_margin": 0.1}
+    record = {**data, "behavior_cloning": {"epochs": 20}, "generator": generator}
+    (directory / "imitation.json").write_text(json.dumps(record))
+    assert read_run(directory).algorithm == "lgail+bc+pid+margin10"
+    assert algorithm_label("lgail+bc+pid+margin10") == "LGAIL (BC start, PID, margin 10%)"
+    # The gradient multiplier is LGAIL's default: no tag; no margin: no tag.
+    generator = {**data["generator"], "multiplier": {"kind": "gradient"}, "cost_margin": 0.0}
+    (directory / "imitation.json").write_text(json.dumps({**data, "generator": generator}))
+    assert read_run(directory).algorithm == "lgail"
+    assert ordered_algorithms(["trpo", "lgail+bc+pid", "gail", "lgail+bc", "lgail"]) == [
+        "lgail", "lgail+bc", "lgail+bc+pid", "gail", "trpo"
+    ]  # fmt: skip
+
+
+def test_expert_configs_tag_only_what_differs_from_the_algorithm(make_run: Callable[..., Path]):
+    directory = make_run("lgail", 0)
+    (directory / "imitation.json").unlink()
+    base = {"env_id": "PointGoal1-v0", "cost_limit": 25.0, "seed": 0}
+    for algorithm, extra, expected in [
+        ("trpo-pid", {"multiplier": {"kind": "pid"}}, "trpo-pid"),
+        ("trpo-lag", {"multiplier": {"kind": "gradient"}, "cost_margin": 0.1}, "trpo-lag+margin10"),
+        ("ppo-lag", {"multiplier": {"kind": "pid"}}, "ppo-lag+pid"),
+    ]:
+        (directory / "config.json").write_text(json.dumps({**base, "algorithm": algorithm, **extra}))
+        assert read_run(directory).algorithm == expected
+
+
 def test_expert_run_reads_config_json(make_run: Callable[..., Path]):
     directory = make_run("lgail", 0, finished=False)
     (directory / "imitation.json").unlink()

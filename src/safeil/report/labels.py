@@ -36,20 +36,36 @@ COLORS = (
 """Colour ``k`` belongs to ``PAPER_ORDER[k]``; other algorithms take the rest in order of appearance."""
 
 
+VARIANT_LABELS = {"bc": "BC start", "pid": "PID"}
+"""Display names of the recipe tags that ``safeil.report.runs`` appends to an algorithm (``lgail+bc+pid``)."""
+
+
+def _variant_label(tag: str) -> str:
+    if tag.startswith("margin") and tag.removeprefix("margin").isdigit():
+        return f"margin {tag.removeprefix('margin')}%"
+    return VARIANT_LABELS.get(tag, tag)
+
+
 def algorithm_label(algorithm: str) -> str:
-    """The paper's name of ``algorithm`` (``2iwil`` -> ``2IWIL/IC-GAIL``, ``lgail+bc`` -> ``LGAIL (BC start)``);
+    """The paper's name of ``algorithm`` with its recipe tags: ``2iwil`` -> ``2IWIL/IC-GAIL``,
+    ``lgail+bc`` -> ``LGAIL (BC start)``, ``lgail+bc+pid+margin10`` -> ``LGAIL (BC start, PID, margin 10%)``;
     unknown names in upper case."""
-    if algorithm.endswith("+bc"):
-        return f"{algorithm_label(algorithm.removesuffix('+bc'))} (BC start)"
-    return ALGORITHM_LABELS.get(algorithm, algorithm.upper())
+    base, *tags = algorithm.split("+")
+    label = ALGORITHM_LABELS.get(base, base.upper())
+    return f"{label} ({', '.join(_variant_label(tag) for tag in tags)})" if tags else label
 
 
 def ordered_algorithms(algorithms: Iterable[str]) -> list[str]:
-    """``algorithms`` without repeats: the paper's order first (each with its BC-start variant right
-    after it), then the others alphabetically."""
+    """``algorithms`` without repeats: the paper's five first (each followed by its variants, e.g. the
+    BC start, alphabetically), then the others alphabetically."""
     unique = set(algorithms)
-    known = [name for base in PAPER_ORDER for name in (base, f"{base}+bc") if name in unique]
-    return known + sorted(unique - set(known))
+
+    def key(name: str) -> tuple[int, str, str]:
+        base = name.split("+")[0]
+        rank = PAPER_ORDER.index(base) if base in PAPER_ORDER else len(PAPER_ORDER)
+        return (rank, base if rank == len(PAPER_ORDER) else "", name)
+
+    return sorted(unique, key=key)
 
 
 def algorithm_colors(algorithms: Iterable[str]) -> dict[str, str]:
