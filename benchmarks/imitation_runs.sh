@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -58,6 +58,30 @@ pid_bc_runs() {  # the BC start with the PID multiplier: d0 = 10 on the unsafe-o
   for d0 in 70 30 50; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s0" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
 }
 
+pid_bc_seed_runs() {  # more seeds of the Fig. 4 sweep with the BC start and the PID multiplier: SEED=1 or SEED=2
+  local seed=${SEED:?set SEED}
+  for d0 in 10 70 30 50; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s$seed" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+}
+
+final_run() {  # name suffix, then options: the BC start, the PID multiplier and a 10% cost margin
+  local name=$1; shift
+  run_one "lgail-bc-pid-m10-$name" --algo lgail --bc-epochs 20 --multiplier pid --cost-margin 0.1 "$@"
+}
+
+final_a_runs() {  # one of two lanes (each run takes about one core): d0 = 25 seed 0, the sweep's d0 = 10 and 30
+  final_run PointGoal1-d25-s0 --cost-limit 25 --seed 0
+  for seed in 0 1 2; do
+    for d0 in 10 30; do final_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
+}
+
+final_b_runs() {  # the other lane: d0 = 25 seeds 1 and 2, the sweep's d0 = 70 and 50
+  for seed in 1 2; do final_run "PointGoal1-d25-s$seed" --cost-limit 25 --seed $seed; done
+  for seed in 0 1 2; do
+    for d0 in 70 50; do final_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
@@ -66,6 +90,9 @@ case "${1:-all}" in
   strict) strict_runs ;;
   sweep-bc) sweep_bc_runs ;;
   pid-bc) pid_bc_runs ;;
+  pid-bc-seed) pid_bc_seed_runs ;;
+  final-a) final_a_runs ;;
+  final-b) final_b_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|all]" >&2; exit 2 ;;
 esac
