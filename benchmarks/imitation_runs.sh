@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -44,7 +44,10 @@ bc_runs() {  # the generator initialised by behaviour cloning (20 epochs), d0 = 
 }
 
 sweep_bc_runs() {  # paper Fig. 4 with the behaviour-cloned start (the default of safeil train since session 3)
-  for d0 in 10 70 30 50; do run_one "lgail-bc-unsafe-PointGoal1-d$d0-s0" --algo lgail --bc-epochs 20 --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+  # SEEDS and D0S (space-separated) pick a subset; default seed 0, d0 10 70 30 50.
+  for seed in ${SEEDS:-0}; do
+    for d0 in ${D0S:-10 70 30 50}; do run_one "lgail-bc-unsafe-PointGoal1-d$d0-s$seed" --algo lgail --bc-epochs 20 --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
 }
 
 strict_runs() {  # LGAIL (BC start) at d0 = 15, below the mixture's own mean cost (21.7); GAIL ignores d0
@@ -82,6 +85,18 @@ final_b_runs() {  # the other lane: d0 = 25 seeds 1 and 2, the sweep's d0 = 70 a
   done
 }
 
+pid_bc_sweep_runs() {  # Fig. 4 with the BC start and the PID multiplier, for SEEDS (default 0) and D0S (default 10 70 30 50)
+  for seed in ${SEEDS:-0}; do
+    for d0 in ${D0S:-10 70 30 50}; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s$seed" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
+}
+
+final_sweep_runs() {  # Fig. 4 with the BC start, PID and a 10% margin, for SEEDS (default 0) and D0S (default 10 70 30 50)
+  for seed in ${SEEDS:-0}; do
+    for d0 in ${D0S:-10 70 30 50}; do final_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
@@ -93,6 +108,8 @@ case "${1:-all}" in
   pid-bc-seed) pid_bc_seed_runs ;;
   final-a) final_a_runs ;;
   final-b) final_b_runs ;;
+  pid-bc-sweep) pid_bc_sweep_runs ;;
+  final-sweep) final_sweep_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|all]" >&2; exit 2 ;;
 esac
