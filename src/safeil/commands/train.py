@@ -60,8 +60,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=("gradient", "pid"),
         default="gradient",
         help="LGAIL's Lagrange multiplier: 'gradient' is Eq. 17 (Adam, init 1, lr 5e-2, paper Table 5); "
-        "'pid' is the PID Lagrangian (Stooke et al., 2020; OmniSafe's gains), which damps the oscillation "
-        "of the cost around d0. Only LGAIL has a multiplier",
+        "'pid' is the PID Lagrangian (Stooke et al., 2020; OmniSafe's gains), whose lambda climbs in "
+        "proportion to the violation: use it when d0 is far below the experts' cost (PointGoal1, unsafe-only "
+        "data, d0 = 10: Cost 9.3 against 15.6), at some return (d0 = 25: 11.3 against 12.8; docs/results.md). "
+        "Only LGAIL has a multiplier",
     )
     parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
