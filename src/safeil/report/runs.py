@@ -131,14 +131,13 @@ BEHAVIOR_CLONING_SUFFIX = "+bc"
 """Appended to the algorithm of runs whose generator started from behaviour cloning (``lgail+bc``)."""
 
 
-def recipe_suffix(generator: Mapping[str, Any], default_multiplier: str | None) -> str:
+def recipe_suffix(algorithm: str, generator: Mapping[str, Any]) -> str:
     """The tags that make a run's recipe differ from its algorithm's defaults, so that such runs form
-    their own group and curve: ``+pid`` for a PID multiplier where the algorithm's default is another,
-    ``+marginNN`` for a cost margin of NN% (``generator`` is a run's trainer config as JSON)."""
+    their own group and curve: ``+pid`` for a PID multiplier (except in ``trpo-pid``, whose default it
+    is), ``+marginNN`` for a cost margin of NN% (``generator`` is a run's trainer config as JSON)."""
     suffix = ""
     multiplier = generator.get("multiplier")
-    kind = multiplier.get("kind") if isinstance(multiplier, dict) else None
-    if kind == "pid" and default_multiplier != "pid":
+    if isinstance(multiplier, dict) and multiplier.get("kind") == "pid" and algorithm.lower() != "trpo-pid":
         suffix += "+pid"
     margin = float(generator.get("cost_margin", 0.0) or 0.0)
     if margin > 0:
@@ -161,13 +160,13 @@ def _run_metadata(directory: Path) -> tuple[str, str, float, int]:
         if data.get("behavior_cloning") is not None:
             # A behaviour-cloned start is a different recipe: its runs form their own group and curve.
             algorithm = f"{algorithm}{BEHAVIOR_CLONING_SUFFIX}"
-        algorithm = f"{algorithm}{recipe_suffix(generator, 'gradient' if algorithm.startswith('lgail') else None)}"
+        algorithm = f"{algorithm}{recipe_suffix(data['algorithm'], generator)}"
     elif config_path.is_file():
         data = _read_json(config_path)
         algorithm = _required(data, "algorithm", config_path)
         source = data
         source_path = config_path
-        algorithm = f"{algorithm}{recipe_suffix(data, 'pid' if str(algorithm).lower() == 'trpo-pid' else None)}"
+        algorithm = f"{algorithm}{recipe_suffix(str(algorithm), data)}"
     else:
         raise FileNotFoundError(f"run directory {directory} has neither {IMITATION_FILE} nor {CONFIG_FILE}")
     env_id = _required(source, "env_id", source_path)
