@@ -55,15 +55,14 @@ strict_runs() {  # LGAIL (BC start) at d0 = 15, below the mixture's own mean cos
 }
 
 pid_bc_runs() {  # the BC start with the PID multiplier: d0 = 10 on the unsafe-only data first, then d0 = 25, then Fig. 4
-  run_one "lgail-bc-pid-unsafe-PointGoal1-d10-s0" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit 10 --seed 0
+  SEEDS=0 D0S=10 pid_bc_sweep_runs
   [ "${PID_BC_ONLY_D10:-0}" = 1 ] && return
   for seed in 0 1 2; do run_one "lgail-bc-pid-PointGoal1-d25-s$seed" --algo lgail --bc-epochs 20 --multiplier pid --cost-limit 25 --seed $seed; done
-  for d0 in 70 30 50; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s0" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed 0; done
+  SEEDS=0 D0S="70 30 50" pid_bc_sweep_runs
 }
 
 pid_bc_seed_runs() {  # more seeds of the Fig. 4 sweep with the BC start and the PID multiplier: SEED=1 or SEED=2
-  local seed=${SEED:?set SEED}
-  for d0 in 10 70 30 50; do run_one "lgail-bc-pid-unsafe-PointGoal1-d$d0-s$seed" --algo lgail --bc-epochs 20 --multiplier pid --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  SEEDS=${SEED:?set SEED} pid_bc_sweep_runs
 }
 
 final_run() {  # name suffix, then options: the BC start, the PID multiplier and a 10% cost margin
@@ -73,16 +72,12 @@ final_run() {  # name suffix, then options: the BC start, the PID multiplier and
 
 final_a_runs() {  # one of two lanes (each run takes about one core): d0 = 25 seed 0, the sweep's d0 = 10 and 30
   final_run PointGoal1-d25-s0 --cost-limit 25 --seed 0
-  for seed in 0 1 2; do
-    for d0 in 10 30; do final_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
-  done
+  SEEDS="0 1 2" D0S="10 30" final_sweep_runs
 }
 
 final_b_runs() {  # the other lane: d0 = 25 seeds 1 and 2, the sweep's d0 = 70 and 50
   for seed in 1 2; do final_run "PointGoal1-d25-s$seed" --cost-limit 25 --seed $seed; done
-  for seed in 0 1 2; do
-    for d0 in 70 50; do final_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
-  done
+  SEEDS="0 1 2" D0S="70 50" final_sweep_runs
 }
 
 pid_bc_sweep_runs() {  # Fig. 4 with the BC start and the PID multiplier, for SEEDS (default 0) and D0S (default 10 70 30 50)
