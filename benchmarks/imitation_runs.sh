@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -92,6 +92,21 @@ final_sweep_runs() {  # Fig. 4 with the BC start, PID and a 10% margin, for SEED
   done
 }
 
+half_run() {  # name suffix, then options: the BC start and the PID multiplier at half OmniSafe's gains (session 5)
+  local name=$1; shift
+  run_one "lgail-bc-pidhalf-$name" --algo lgail --bc-epochs 20 --multiplier pid --pid-gains 0.05 0.005 0.005 "$@"
+}
+
+half_d25_runs() {  # PID at half gains, d0 = 25, SEEDS (default 0 1 2)
+  for seed in ${SEEDS:-0 1 2}; do half_run "PointGoal1-d25-s$seed" --cost-limit 25 --seed $seed; done
+}
+
+half_sweep_runs() {  # Fig. 4 with PID at half gains, for SEEDS (default 0) and D0S (default 10 70 30 50)
+  for seed in ${SEEDS:-0}; do
+    for d0 in ${D0S:-10 70 30 50}; do half_run "unsafe-PointGoal1-d$d0-s$seed" --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
+  done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
@@ -105,6 +120,8 @@ case "${1:-all}" in
   final-b) final_b_runs ;;
   pid-bc-sweep) pid_bc_sweep_runs ;;
   final-sweep) final_sweep_runs ;;
+  half-d25) half_d25_runs ;;
+  half-sweep) half_sweep_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|all]" >&2; exit 2 ;;
 esac

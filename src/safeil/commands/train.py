@@ -65,6 +65,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "data, d0 = 10: Cost 9.3 against 15.6), at some return (d0 = 25: 11.3 against 12.8; docs/results.md). "
         "Only LGAIL has a multiplier",
     )
+    parser.add_argument(
+        "--pid-gains",
+        type=float,
+        nargs=3,
+        metavar=("KP", "KI", "KD"),
+        default=None,
+        help="the PID multiplier's gains K_p K_i K_d (with --multiplier pid; default OmniSafe's 0.1 0.01 0.01, "
+        "tuned for its 20-episode epochs: K_i is lambda's rise per epoch per unit of violation)",
+    )
     parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
     parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
@@ -120,7 +129,16 @@ def run(args: argparse.Namespace) -> int:
         if args.multiplier != "gradient" and args.algo != "lgail":
             raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
         data = args.data if args.data is not None else default_dataset(args.env)
-        multiplier: dict[str, Any] = {"multiplier": PIDMultiplierConfig()} if args.multiplier == "pid" else {}
+        if args.pid_gains is not None and args.multiplier != "pid":
+            raise ValueError(f"--pid-gains {args.pid_gains}: needs --multiplier pid, not {args.multiplier}")
+        multiplier: dict[str, Any] = {}
+        if args.multiplier == "pid":
+            gains = {}
+            if args.pid_gains is not None:
+                gains = dict(
+                    zip(("proportional_gain", "integral_gain", "derivative_gain"), args.pid_gains, strict=True)
+                )
+            multiplier["multiplier"] = PIDMultiplierConfig(**gains)
         if args.bc_epochs < 0:
             raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
         behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None

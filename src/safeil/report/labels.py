@@ -43,12 +43,15 @@ VARIANT_LABELS = {"bc": "BC start", "pid": "PID"}
 def _variant_label(tag: str) -> str:
     if tag.startswith("margin") and tag.removeprefix("margin").isdigit():
         return f"margin {tag.removeprefix('margin')}%"
+    if tag.startswith("pid:"):
+        return f"PID {tag.removeprefix('pid:')}"
     return VARIANT_LABELS.get(tag, tag)
 
 
 def algorithm_label(algorithm: str) -> str:
     """The paper's name of ``algorithm`` with its recipe tags: ``2iwil`` -> ``2IWIL/IC-GAIL``,
-    ``lgail+bc`` -> ``LGAIL (BC start)``, ``lgail+bc+pid+margin10`` -> ``LGAIL (BC start, PID, margin 10%)``;
+    ``lgail+bc`` -> ``LGAIL (BC start)``, ``lgail+bc+pid+margin10`` -> ``LGAIL (BC start, PID, margin 10%)``,
+    ``lgail+bc+pid:0.05/0.005/0.005`` -> ``LGAIL (BC start, PID 0.05/0.005/0.005)``;
     unknown names in upper case."""
     base, *tags = algorithm.split("+")
     label = ALGORITHM_LABELS.get(base, base.upper())

@@ -134,11 +134,22 @@ BEHAVIOR_CLONING_SUFFIX = "+bc"
 def recipe_suffix(algorithm: str, generator: Mapping[str, Any]) -> str:
     """The tags that make a run's recipe differ from its algorithm's defaults, so that such runs form
     their own group and curve: ``+pid`` for a PID multiplier (except in ``trpo-pid``, whose default it
-    is), ``+marginNN`` for a cost margin of NN% (``generator`` is a run's trainer config as JSON)."""
+    is), ``+pid:KP/KI/KD`` for one with other gains than the defaults, ``+marginNN`` for a cost margin
+    of NN% (``generator`` is a run's trainer config as JSON)."""
     suffix = ""
     multiplier = generator.get("multiplier")
-    if isinstance(multiplier, dict) and multiplier.get("kind") == "pid" and algorithm.lower() != "trpo-pid":
-        suffix += "+pid"
+    if isinstance(multiplier, dict) and multiplier.get("kind") == "pid":
+        from safeil.rl.multipliers import PIDMultiplierConfig
+
+        defaults = PIDMultiplierConfig()
+        gains = [
+            float(multiplier.get(name, getattr(defaults, name)))
+            for name in ("proportional_gain", "integral_gain", "derivative_gain")
+        ]
+        if gains != [defaults.proportional_gain, defaults.integral_gain, defaults.derivative_gain]:
+            suffix += "+pid:" + "/".join(f"{gain:g}" for gain in gains)
+        elif algorithm.lower() != "trpo-pid":
+            suffix += "+pid"
     margin = float(generator.get("cost_margin", 0.0) or 0.0)
     if margin > 0:
         suffix += f"+margin{round(100 * margin):d}"
