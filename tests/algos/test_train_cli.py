@@ -87,3 +87,22 @@ def test_cost_margin_reaches_the_generator_and_bad_margins_are_named(
     assert json.loads((out / "evaluation.json").read_text())["cost_limit"] == 2.0  # counted against d0
     assert main(train_arguments(data, tmp_path / "b", "--cost-margin", "-0.5")) == 2
     assert "cost_margin must be a fraction in [0, 1), got -0.5" in capsys.readouterr().err
+
+
+def test_pid_gains_reach_the_multiplier_and_need_the_pid_multiplier(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "gains"
+    assert (
+        main(train_arguments(data, out, "--multiplier", "pid", "--pid-gains", "0.5", "0.25", "0", "--steps", "400"))
+        == 0
+    )
+    multiplier = json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]
+    assert (multiplier["proportional_gain"], multiplier["integral_gain"], multiplier["derivative_gain"]) == (
+        0.5, 0.25, 0.0
+    )  # fmt: skip
+    assert main(train_arguments(data, tmp_path / "a", "--pid-gains", "0.5", "0.25", "0")) == 2
+    assert "--pid-gains [0.5, 0.25, 0.0]: needs --multiplier pid, not gradient" in capsys.readouterr().err
+    assert main(train_arguments(data, tmp_path / "b", "--multiplier", "pid", "--pid-gains", "0.1", "-1", "0")) == 2
+    assert "integral_gain must be finite and >= 0, got -1.0" in capsys.readouterr().err

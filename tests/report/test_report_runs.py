@@ -58,6 +58,14 @@ def test_pid_multiplier_and_cost_margin_are_their_own_recipes(make_run: Callable
     generator = {**data["generator"], "multiplier": {"kind": "gradient"}, "cost_margin": 0.0}
     (directory / "imitation.json").write_text(json.dumps({**data, "generator": generator}))
     assert read_run(directory).algorithm == "lgail"
+    # Other gains than the defaults (OmniSafe's 0.1 / 0.01 / 0.01) are another recipe, named by them.
+    gains = {"kind": "pid", "proportional_gain": 0.05, "integral_gain": 0.005, "derivative_gain": 0.01}
+    (directory / "imitation.json").write_text(json.dumps({**data, "generator": {**generator, "multiplier": gains}}))
+    assert read_run(directory).algorithm == "lgail+pid:0.05/0.005/0.01"
+    assert algorithm_label("lgail+bc+pid:0.05/0.005/0.01") == "LGAIL (BC start, PID 0.05/0.005/0.01)"
+    defaults = {"kind": "pid", "proportional_gain": 0.1, "integral_gain": 0.01, "derivative_gain": 0.01}
+    (directory / "imitation.json").write_text(json.dumps({**data, "generator": {**generator, "multiplier": defaults}}))
+    assert read_run(directory).algorithm == "lgail+pid"
     assert ordered_algorithms(["trpo", "lgail+bc+pid", "gail", "lgail+bc", "lgail"]) == [
         "lgail", "lgail+bc", "lgail+bc+pid", "gail", "trpo"
     ]  # fmt: skip
@@ -71,6 +79,7 @@ def test_expert_configs_tag_only_what_differs_from_the_algorithm(make_run: Calla
         ("trpo-pid", {"multiplier": {"kind": "pid"}}, "trpo-pid"),
         ("trpo-lag", {"multiplier": {"kind": "gradient"}, "cost_margin": 0.1}, "trpo-lag+margin10"),
         ("ppo-lag", {"multiplier": {"kind": "pid"}}, "ppo-lag+pid"),
+        ("trpo-pid", {"multiplier": {"kind": "pid", "integral_gain": 0.02}}, "trpo-pid+pid:0.1/0.02/0.01"),
     ]:
         (directory / "config.json").write_text(json.dumps({**base, "algorithm": algorithm, **extra}))
         assert read_run(directory).algorithm == expected
