@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 
 import safeil.commands
+from safeil.commands._arguments import HelpFormatter
 
 
 def command_modules() -> list[str]:
@@ -23,7 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="safeil",
         description="Safe imitation learning with a prescribed safety constraint (LGAIL).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True

@@ -70,11 +70,26 @@ def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureF
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     assert main(train_arguments(data, tmp_path / "a", "--algo", "gail", "--multiplier", "pid")) == 2
     assert "--multiplier pid: only lgail has a Lagrange multiplier, not gail" in capsys.readouterr().err
-    out = tmp_path / "pid"
-    assert main(train_arguments(data, out, "--multiplier", "pid", "--steps", "400")) == 0
-    assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "pid"
+    out = tmp_path / "gradient"
+    assert main(train_arguments(data, out, "--multiplier", "gradient", "--steps", "400")) == 0
+    assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "gradient"
     assert main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1")) == 2
     assert "--bc-epochs must be >= 0, got -1" in capsys.readouterr().err
+
+
+def test_lgail_defaults_to_pid_at_half_omnisafes_gains_and_gail_has_no_multiplier(tmp_path: Path) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "default"
+    assert main(train_arguments(data, out, "--steps", "400")) == 0
+    multiplier = json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]
+    # OmniSafe's TRPOPID gains are K_p 0.1, K_i 0.01, K_d 0.01 per 20-episode epoch; LGAIL's epochs hold half.
+    assert multiplier["kind"] == "pid"
+    assert (multiplier["proportional_gain"], multiplier["integral_gain"], multiplier["derivative_gain"]) == (
+        0.05, 0.005, 0.005
+    )  # fmt: skip
+    out = tmp_path / "gail"
+    assert main(train_arguments(data, out, "--algo", "gail", "--steps", "400")) == 0
+    assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"] is None
 
 
 def test_cost_margin_reaches_the_generator_and_bad_margins_are_named(
@@ -102,7 +117,13 @@ def test_pid_gains_reach_the_multiplier_and_need_the_pid_multiplier(
     assert (multiplier["proportional_gain"], multiplier["integral_gain"], multiplier["derivative_gain"]) == (
         0.5, 0.25, 0.0
     )  # fmt: skip
-    assert main(train_arguments(data, tmp_path / "a", "--pid-gains", "0.5", "0.25", "0")) == 2
-    assert "--pid-gains [0.5, 0.25, 0.0]: needs --multiplier pid, not gradient" in capsys.readouterr().err
+    assert (
+        main(train_arguments(data, tmp_path / "a", "--multiplier", "gradient", "--pid-gains", "0.5", "0.25", "0")) == 2
+    )
+    assert "--pid-gains [0.5, 0.25, 0.0]: needs lgail with --multiplier pid, not --multiplier gradient" in (
+        capsys.readouterr().err
+    )
+    assert main(train_arguments(data, tmp_path / "c", "--algo", "rail", "--pid-gains", "0.5", "0.25", "0")) == 2
+    assert "--pid-gains [0.5, 0.25, 0.0]: needs lgail with --multiplier pid, not rail" in capsys.readouterr().err
     assert main(train_arguments(data, tmp_path / "b", "--multiplier", "pid", "--pid-gains", "0.1", "-1", "0")) == 2
     assert "integral_gain must be finite and >= 0, got -1.0" in capsys.readouterr().err

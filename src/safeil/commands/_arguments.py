@@ -53,3 +53,13 @@ def step_count(text: str) -> int:
     if not math.isfinite(value) or value < 1 or value != int(value):
         raise argparse.ArgumentTypeError(f"expected a positive whole number of steps, got {text!r}")
     return int(value)
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """argparse's defaults in the help, except ``None``: an option without a default says in its own
+    help what happens when it is left out, and "(default: None)" would only contradict that."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
@@ -24,7 +25,7 @@ def register(subparsers: Any) -> None:
     )
     commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
     commands.required = True
-    formatter = argparse.ArgumentDefaultsHelpFormatter
+    formatter = HelpFormatter
 
     collect = commands.add_parser(
         "collect",

@@ -13,13 +13,15 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from safeil.commands._arguments import HelpFormatter
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo",
         help="showcase: random and scripted policies on PointGoal1, with costs and throughput",
         description=__doc__,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--env", default="PointGoal1-v0", help="task id (Point robot tasks for the scripted policy)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per policy")

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
@@ -18,7 +19,7 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "eval",
         help="evaluate a trained policy: return and cost mean +- std, fraction within the cost limit",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("run", type=Path, help="run directory or checkpoint file")
     parser.add_argument("--episodes", type=_positive_int, default=30, help="evaluation episodes")

@@ -9,6 +9,7 @@ from typing import Any
 from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, make_config
 from safeil.algos.environments import make_env
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import step_count as _step_count
@@ -28,7 +29,7 @@ def register(subparsers: Any) -> None:
     train = expert_commands.add_parser(
         "train",
         help="train an expert; an interrupted run continues with --resume",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     train.add_argument("--env", default="PointGoal1-v0", help="environment id ('toy' for the test task)")
     train.add_argument("--algo", default="trpo-lag", help=f"one of {', '.join(ALGORITHMS)}")
@@ -66,7 +67,7 @@ def register(subparsers: Any) -> None:
     export = expert_commands.add_parser(
         "export",
         help="write a run's policy as a slim checkpoint (for safeil eval / data collect) or a portable .npz",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     export.add_argument("run", type=Path, help="run directory or checkpoint")
     export.add_argument("--out", type=Path, required=True, help="output file")

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import finite_float as _finite
 from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
@@ -33,7 +34,7 @@ def register(subparsers: Any) -> None:
             "Draw Cost, Cost Rate and Return against environment steps (mean and band over seeds) per "
             "environment and cost limit, and tabulate the final evaluations (evaluation.json) per algorithm."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.add_argument(
         "run_dirs",

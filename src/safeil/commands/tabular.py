@@ -15,6 +15,7 @@ from typing import Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._config_arguments import add_config_arguments, config_from_arguments
 from safeil.tabular.study import StudyConfig, count_runs, format_table, plot_study, run_study, write_record
 
@@ -28,7 +29,7 @@ def register(subparsers: Any) -> None:
             "Run Algorithm 1 on a hazard gridworld with exact policy evaluation; plot the optimality gap "
             "against T and K with fitted slopes and the constraint violation of LGAIL and GAIL."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.add_argument(
         "--output-dir", type=Path, default=Path("runs/tabular"), help="folder for figure, table and record"

@@ -15,7 +15,13 @@ import json
 from pathlib import Path
 from typing import Any
 
+from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import step_count as _step_count
+
+# The PID multiplier's gains for LGAIL: half OmniSafe's TRPOPID gains (0.1, 0.01, 0.01). Its K_i is
+# per 20-episode epoch and LGAIL's epochs hold 10 episodes, so the half K_i keeps lambda's rise per
+# environment step; K_p and K_d were halved with it (the triple measured in docs/results.md, session 5).
+LGAIL_PID_GAINS = (0.05, 0.005, 0.005)
 
 # Behaviour cloning before the adversarial phase (docs/results.md: on PointGoal1 it is what lets LGAIL
 # reach both d0 = 25 and a return >= 12 within 3e6 steps; the paper's random start stays at ~10).
@@ -36,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "train",
         help="safe imitation learning (LGAIL, GAIL, RAIL, CGAIL, 2IWIL) from an expert dataset",
         description=__doc__,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--algo", default="lgail", choices=sorted(IMITATION_ALGORITHMS), help="the algorithm")
     parser.add_argument("--env", default="PointGoal1-v0", help="environment id")
@@ -58,11 +64,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--multiplier",
         choices=("gradient", "pid"),
-        default="gradient",
-        help="LGAIL's Lagrange multiplier: 'gradient' is Eq. 17 (Adam, init 1, lr 5e-2, paper Table 5); "
-        "'pid' is the PID Lagrangian (Stooke et al., 2020; OmniSafe's gains), whose lambda climbs in "
-        "proportion to the violation: use it when d0 is far below the experts' cost (PointGoal1, unsafe-only "
-        "data, d0 = 10: Cost 9.3 against 15.6), at some return (d0 = 25: 11.3 against 12.8; docs/results.md). "
+        default=None,
+        help="LGAIL's Lagrange multiplier (default: pid). 'pid' is the PID Lagrangian (Stooke et al., 2020) "
+        "with --pid-gains; 'gradient' is the paper's Eq. 17 (Adam, init 1, lr 5e-2, Table 5), whose lambda "
+        "climbs by about its learning rate per epoch whatever the violation, too slowly for a d0 far below "
+        "the experts' cost (PointGoal1, unsafe-only data, d0 = 10: Cost 15.6 against <= 11; docs/results.md). "
         "Only LGAIL has a multiplier",
     )
     parser.add_argument(
@@ -71,8 +77,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         nargs=3,
         metavar=("KP", "KI", "KD"),
         default=None,
-        help="the PID multiplier's gains K_p K_i K_d (with --multiplier pid; default OmniSafe's 0.1 0.01 0.01, "
-        "tuned for its 20-episode epochs: K_i is lambda's rise per epoch per unit of violation)",
+        help="the PID multiplier's gains K_p K_i K_d (default: half OmniSafe's 0.1 0.01 0.01, all three; its K_i "
+        "is per 20-episode epoch, twice LGAIL's 10, so the half keeps lambda's rise per environment step). "
+        "OmniSafe's own gains overshoot at d0 = 25 and cost return (docs/results.md)",
     )
     parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
@@ -126,19 +133,19 @@ def run(args: argparse.Namespace) -> int:
         for key in ("steps", "num_envs", "steps_per_epoch"):
             if getattr(args, key) is not None:
                 preset[key] = getattr(args, key)
-        if args.multiplier != "gradient" and args.algo != "lgail":
+        if args.multiplier is not None and args.algo != "lgail":
             raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
+        multiplier_kind = args.multiplier or "pid"
+        if args.pid_gains is not None and (args.algo != "lgail" or multiplier_kind != "pid"):
+            used = f"--multiplier {multiplier_kind}" if args.algo == "lgail" else args.algo
+            raise ValueError(f"--pid-gains {args.pid_gains}: needs lgail with --multiplier pid, not {used}")
         data = args.data if args.data is not None else default_dataset(args.env)
-        if args.pid_gains is not None and args.multiplier != "pid":
-            raise ValueError(f"--pid-gains {args.pid_gains}: needs --multiplier pid, not {args.multiplier}")
         multiplier: dict[str, Any] = {}
-        if args.multiplier == "pid":
-            gains = {}
-            if args.pid_gains is not None:
-                gains = dict(
-                    zip(("proportional_gain", "integral_gain", "derivative_gain"), args.pid_gains, strict=True)
-                )
-            multiplier["multiplier"] = PIDMultiplierConfig(**gains)
+        if args.algo == "lgail" and multiplier_kind == "pid":
+            gains = LGAIL_PID_GAINS if args.pid_gains is None else tuple(args.pid_gains)
+            multiplier["multiplier"] = PIDMultiplierConfig(
+                proportional_gain=gains[0], integral_gain=gains[1], derivative_gain=gains[2]
+            )
         if args.bc_epochs < 0:
             raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
         behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
