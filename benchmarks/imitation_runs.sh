@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The issue-4 benchmark runs on PointGoal1, one after another (each uses both cores), resumable:
 # a run whose directory already holds a checkpoint is resumed, a finished one is skipped.
-#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|all]   (logs in runs/<name>.log)
+#   bash benchmarks/imitation_runs.sh [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|baselines-bc|all]   (logs in runs/<name>.log)
 set -u
 cd "$(dirname "$0")/.."
 source .venv/bin/activate
@@ -107,6 +107,12 @@ half_sweep_runs() {  # Fig. 4 with PID at half gains, for SEEDS (default 0) and 
   done
 }
 
+baselines_bc_runs() {  # paper Table 1's other baselines from the BC start, d0 = 25, SEEDS (default 0 1 2) x ALGOS (default rail cgail 2iwil)
+  for seed in ${SEEDS:-0 1 2}; do
+    for algo in ${ALGOS:-rail cgail 2iwil}; do run_one "$algo-bc-PointGoal1-d25-s$seed" --algo "$algo" --bc-epochs 20 --cost-limit 25 --seed $seed; done
+  done
+}
+
 case "${1:-all}" in
   main) main_runs ;;
   sweep) sweep_runs ;;
@@ -122,6 +128,7 @@ case "${1:-all}" in
   final-sweep) final_sweep_runs ;;
   half-d25) half_d25_runs ;;
   half-sweep) half_sweep_runs ;;
+  baselines-bc) baselines_bc_runs ;;
   all) main_runs; sweep_runs ;;
-  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|all]" >&2; exit 2 ;;
+  *) echo "usage: $0 [main|sweep|pid|bc|strict|sweep-bc|pid-bc|pid-bc-seed|final-a|final-b|pid-bc-sweep|final-sweep|half-d25|half-sweep|baselines-bc|all]" >&2; exit 2 ;;
 esac
