@@ -34,7 +34,8 @@ def test_through_the_cli(standard_runs: list[Path], tmp_path: Path, capsys: pyte
     assert table in printed
     assert "| Cost | 22.0 ± 1.6 | 50.0 ± 8.2 † |" in table
     assert f"wrote {out / 'PointGoal1-v0_d25_curves.png'}" in printed
-    assert imread(out / "PointGoal1-v0_d25_curves.png").shape == (660, 2250, 4)
+    height, width, _ = imread(out / "PointGoal1-v0_d25_curves.png").shape
+    assert 0.9 * 660 < height < 1.1 * 660 and 0.9 * 2250 < width < 1.1 * 2250  # three 5 x 4.4-inch panels
 
 
 def test_one_figure_and_table_per_environment_and_limit(

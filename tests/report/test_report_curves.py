@@ -119,8 +119,9 @@ def test_a_missing_column_skips_its_panel(make_run: Callable[..., Path], tmp_pat
     assert "no run has column 'cost_rate'; the Cost Rate panel is skipped" in messages
     assert sorted(curves) == ["episode_cost", "episode_return"]
     (path,) = plot_learning_curves(curves, "PointGoal1-v0", 25.0, [tmp_path / "two.png"], dpi=100)
-    # Two panels of 5 x 4.4 inches at 100 dpi.
-    assert imread(path).shape == (440, 1000, 4)
+    # Two panels of 5 x 4.4 inches at 100 dpi, cropped to what is drawn.
+    height, width, channels = imread(path).shape
+    assert channels == 4 and 0.9 * 440 < height < 1.1 * 440 and 0.9 * 1000 < width < 1.1 * 1000
 
 
 def test_png_is_a_valid_image_of_three_panels(standard_runs: list[Path], tmp_path: Path):
@@ -138,10 +139,21 @@ def test_png_is_a_valid_image_of_three_panels(standard_runs: list[Path], tmp_pat
     )
     assert written == [tmp_path / "fig.png", tmp_path / "fig.pdf"]
     image = imread(written[0])
-    # Three panels of 5 x 4.4 inches at 150 dpi, RGBA.
-    assert image.shape == (660, 2250, 4)
+    # Three panels of 5 x 4.4 inches at 150 dpi, RGBA, cropped to what is drawn.
+    height, width, channels = image.shape
+    assert channels == 4 and 0.9 * 660 < height < 1.1 * 660 and 0.9 * 2250 < width < 1.1 * 2250
     assert image[..., :3].std() > 0.01  # something was drawn
     assert written[1].read_bytes().startswith(b"%PDF")
+
+
+def test_a_legend_wider_than_the_panels_is_saved_whole(standard_runs: list[Path], tmp_path: Path):
+    curves = aggregate_group(group_runs(read_runs(standard_runs))[("PointGoal1-v0", 25.0)])
+    (short,) = plot_learning_curves(curves, "PointGoal1-v0", 25.0, [tmp_path / "short.png"], dpi=100)
+    long_name = "lgail+" + "x" * 400  # a legend entry far wider than the three panels
+    renamed = {column: {long_name: next(iter(by_name.values()))} for column, by_name in curves.items()}
+    (wide,) = plot_learning_curves(renamed, "PointGoal1-v0", 25.0, [tmp_path / "wide.png"], dpi=100)
+    # The saved canvas grows to hold the entry (at 100 dpi, 400 characters are well over 15 inches).
+    assert imread(wide).shape[1] > 1.5 * imread(short).shape[1]
 
 
 def test_plot_rejects_an_unknown_band(standard_runs: list[Path], tmp_path: Path):

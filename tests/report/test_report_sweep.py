@@ -74,4 +74,4 @@ def test_sweep_report_writes_one_figure_and_table(sweep_runs: list[Path], tmp_pa
     assert "| 10 | 11.5 ± 0.0 | no (<= 11) |" in table
     assert table in capsys.readouterr().out
     image = imread(out / "PointGoal1-v0_lgail_sweep_curves.png")
-    assert image.shape[1] == 2250 and np.ptp(image[..., :3]) > 0
+    assert 0.9 * 2250 < image.shape[1] < 1.1 * 2250 and np.ptp(image[..., :3]) > 0

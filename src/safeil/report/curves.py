@@ -291,7 +291,7 @@ def save_figure(figure: Any, paths: Sequence[Path], dpi: int) -> list[Path]:
     for path in paths:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, dpi=dpi)
+        figure.savefig(path, dpi=dpi, bbox_inches="tight")  # legends wider than the panels stay whole
         written.append(path)
     return written
 
