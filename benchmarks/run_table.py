@@ -5,7 +5,7 @@
 Columns: the clone's evaluation (behavior_cloning.json), the final stochastic policy over its 30
 evaluation episodes (evaluation.json), 100 more stochastic episodes (evaluation_100_stochastic.json,
 written by `safeil eval RUN --episodes 100 --stochastic --json`), the mean action (evaluation.json),
-the training cost and return of the last 30 epochs and lambda at the end (progress.csv), and the run's
+the training cost and return of the last 30 epochs, lambda at the end and its peak (progress.csv), and the run's
 epoch time. A mean row closes the table. Missing files show as "-".
 """
 
@@ -43,6 +43,7 @@ def run_row(directory: Path) -> dict[str, float | None]:
         "training_cost": mean(float(row["episode_cost"]) for row in last),
         "training_return": mean(float(row["episode_return"]) for row in last),
         "multiplier": float(rows[-1]["multiplier"]),
+        "multiplier_peak": max(float(row["multiplier"]) for row in rows),
         "minutes": sum(float(row["time_epoch"]) for row in rows) / 60,
     }
 
@@ -58,7 +59,7 @@ def _pair(first: float | None, second: float | None) -> str:
 def markdown(directories: list[Path]) -> str:
     header = (
         "| run | clone: Cost / Return | final: Cost (30 ep.) | final: Return (30 ep.) | final: Cost / Return (100 ep.) "
-        "| mean action: Cost / Return | training cost / return, last 30 epochs | lambda at the end | epoch time |\n"
+        "| mean action: Cost / Return | training cost / return, last 30 epochs | lambda: end / peak | epoch time |\n"
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
     )
     lines = [header]
@@ -70,7 +71,8 @@ def markdown(directories: list[Path]) -> str:
             f"| {_cell(row['return'], 2)} ± {_cell(row['return_std'], 2)} "
             f"| {_pair(row['cost_100'], row['return_100'])} "
             f"| {_pair(row['deterministic_cost'], row['deterministic_return'])} "
-            f"| {_pair(row['training_cost'], row['training_return'])} | {row['multiplier']:.2f} "
+            f"| {_pair(row['training_cost'], row['training_return'])} "
+            f"| {row['multiplier']:.2f} / {row['multiplier_peak']:.1f} "
             f"| {row['minutes']:.1f} min |"
         )
 
