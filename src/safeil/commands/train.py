@@ -2,7 +2,10 @@
 
 With no options it runs LGAIL on PointGoal1 with the shipped experts' 45-trajectory mixture and a
 cost limit d0 = 25, for 3e6 environment steps, starting from a behaviour-cloned policy
-(``--bc-epochs 0``: from a random policy, as the paper's Algorithm 1); ``--preset demo`` is a short
+(``--bc-epochs 0``: from a random policy, as the paper's Algorithm 1), with the PID Lagrange
+multiplier at half OmniSafe's gains (``--multiplier gradient``: the paper's Eq. 17; on PointGoal1
+this default meets d0 = 25 with Cost 20.6 and Return 18.3 over 3 seeds, docs/results.md);
+``--preset demo`` is a short
 run (what ``make demo`` shows). Runs are resumable (``--resume``) and end with a 30-episode
 evaluation of the final policy (Cost, Return, fraction of episodes within d0) plus the training Cost
 Rate, written to ``RUN/evaluation.json``.
