@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import types
 from collections.abc import Callable, Sequence
@@ -118,6 +119,40 @@ def test_expert_levels_from_a_dataset(
     assert read_paths == [data]
     # Mean of [10, 20, 60] is 30; the explicit --expert-return wins over the data's 3.
     assert drawn == {"expert_cost": 30.0, "expert_return": 9.5}
+
+
+def test_expert_lines_default_to_the_dataset_the_runs_recorded(
+    standard_runs: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+):
+    fake = types.ModuleType("safeil.data.format")
+    read_paths: list[Path] = []
+    fake.read_dataset = lambda path: read_paths.append(Path(path)) or FakeDataset()  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "safeil.data.format", fake)
+    drawn: list[tuple[object, object]] = []
+
+    def spy(*args: object, **kwargs: object) -> list[Path]:
+        drawn.append((kwargs["expert_cost"], kwargs["expert_return"]))
+        return plot_learning_curves(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(report, "plot_learning_curves", spy)
+    arguments = [*map(str, standard_runs), "--out", str(tmp_path / "out")]
+    # The fixtures record data_path "experts.h5", which is not here: no lines, and a warning that says so.
+    assert run_report(arguments) == 0
+    assert drawn == [(None, None)] and read_paths == []
+    assert "the runs' expert dataset experts.h5 is not on this machine" in capsys.readouterr().err
+    data = tmp_path / "experts.h5"
+    data.write_bytes(b"")  # the fake reader never opens it
+    for run in standard_runs:
+        record = json.loads((run / "imitation.json").read_text())
+        (run / "imitation.json").write_text(json.dumps({**record, "data_path": str(data)}))
+    assert run_report(arguments) == 0
+    assert read_paths == [data] and drawn[-1] == (30.0, 3.0)  # the FakeDataset's means
+    # Two recorded datasets: no guess.
+    record = json.loads((standard_runs[0] / "imitation.json").read_text())
+    (standard_runs[0] / "imitation.json").write_text(json.dumps({**record, "data_path": str(tmp_path / "b.h5")}))
+    assert run_report(arguments) == 0
+    assert drawn[-1] == (None, None)
+    assert "the runs recorded 2 expert datasets; no expert lines (give --expert-data)" in capsys.readouterr().err
 
 
 def test_expert_data_without_the_data_module_is_a_clear_error(

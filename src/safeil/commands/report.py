@@ -8,6 +8,7 @@ algorithm (one curve and one table column each, over seeds). Writes ``OUT/<env>_
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 import warnings
@@ -21,7 +22,7 @@ from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
-from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
+from safeil.report.runs import IMITATION_FILE, ReportWarning, Run, group_runs, read_runs
 from safeil.report.sweep import aggregate_sweep, group_by_cost_limit, plot_cost_limit_sweep, sweep_markdown_table
 from safeil.report.tables import AlgorithmSummary, markdown_table, summarize_evaluations
 
@@ -64,7 +65,8 @@ def register(subparsers: Any) -> None:
         type=Path,
         default=None,
         help="expert dataset (.h5) whose mean episode cost and return give the expert lines "
-        "(--expert-cost/--expert-return override it; used only for figures of its environment)",
+        "(--expert-cost/--expert-return override it; used only for figures of its environment); default: "
+        "the dataset the imitation runs recorded in imitation.json, when they share one and it is on this machine",
     )
     parser.add_argument(
         "--sweep",
@@ -108,6 +110,29 @@ def expert_levels_from_data(path: Path) -> tuple[str, float, float]:
         ) from error
     dataset = read_dataset(path)
     return str(dataset.env_id), float(dataset.episode_costs().mean()), float(dataset.episode_returns().mean())
+
+
+def recorded_dataset(runs: Sequence[Run]) -> Path | None:
+    """The expert dataset that every imitation run among ``runs`` recorded (``data_path`` in its
+    ``imitation.json``), if they share one and it exists here; else None, with a warning saying why
+    when a recorded dataset was found but cannot be used. Expert (safe-RL) runs record none."""
+    recorded = set()
+    for run in runs:
+        path = run.directory / IMITATION_FILE
+        if path.is_file():
+            data_path = json.loads(path.read_text()).get("data_path")
+            if isinstance(data_path, str):
+                recorded.add(data_path)
+    if not recorded:
+        return None
+    if len(recorded) > 1:
+        _warn(f"the runs recorded {len(recorded)} expert datasets; no expert lines (give --expert-data)")
+        return None
+    (data_path,) = recorded
+    if not Path(data_path).is_file():
+        _warn(f"the runs' expert dataset {data_path} is not on this machine; no expert lines (give --expert-data)")
+        return None
+    return Path(data_path)
 
 
 def _warn(message: str) -> None:
@@ -243,9 +268,12 @@ def run_report(args: argparse.Namespace) -> int:
         try:
             runs = read_runs(args.run_dirs)
             expert_data = None
-            if args.expert_data is not None:
+            data_path = args.expert_data
+            if data_path is None and not args.sweep and (args.expert_cost is None or args.expert_return is None):
+                data_path = recorded_dataset(runs)
+            if data_path is not None:
                 try:
-                    expert_data = expert_levels_from_data(args.expert_data)
+                    expert_data = expert_levels_from_data(data_path)
                 except ImportError as error:
                     print(f"safeil report: error: {error}", file=sys.stderr)
                     return 2
