@@ -99,31 +99,9 @@ class FakeDataset:
         return np.array([1.0, 2.0, 6.0])
 
 
-def test_expert_levels_from_a_dataset(
-    standard_runs: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-):
-    fake = types.ModuleType("safeil.data.format")
-    read_paths: list[Path] = []
-    fake.read_dataset = lambda path: read_paths.append(Path(path)) or FakeDataset()  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "safeil.data.format", fake)
-    drawn: dict[str, float | None] = {}
-
-    def spy(*args: object, **kwargs: object) -> list[Path]:
-        drawn.update(expert_cost=kwargs["expert_cost"], expert_return=kwargs["expert_return"])  # type: ignore[arg-type]
-        return plot_learning_curves(*args, **kwargs)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(report, "plot_learning_curves", spy)
-    data = tmp_path / "experts.h5"
-    arguments = [*map(str, standard_runs), "--out", str(tmp_path / "out"), "--expert-data", str(data)]
-    assert run_report([*arguments, "--expert-return", "9.5"]) == 0
-    assert read_paths == [data]
-    # Mean of [10, 20, 60] is 30; the explicit --expert-return wins over the data's 3.
-    assert drawn == {"expert_cost": 30.0, "expert_return": 9.5}
-
-
-def test_expert_lines_default_to_the_dataset_the_runs_recorded(
-    standard_runs: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-):
+@pytest.fixture
+def expert_spy(monkeypatch: pytest.MonkeyPatch) -> tuple[list[Path], list[tuple[object, object]]]:
+    """``(read_paths, drawn)``: the datasets read (a FakeDataset each) and the expert lines each figure got."""
     fake = types.ModuleType("safeil.data.format")
     read_paths: list[Path] = []
     fake.read_dataset = lambda path: read_paths.append(Path(path)) or FakeDataset()  # type: ignore[attr-defined]
@@ -135,6 +113,28 @@ def test_expert_lines_default_to_the_dataset_the_runs_recorded(
         return plot_learning_curves(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(report, "plot_learning_curves", spy)
+    return read_paths, drawn
+
+
+def test_expert_levels_from_a_dataset(
+    standard_runs: list[Path], tmp_path: Path, expert_spy: tuple[list[Path], list[tuple[object, object]]]
+):
+    read_paths, drawn = expert_spy
+    data = tmp_path / "experts.h5"
+    arguments = [*map(str, standard_runs), "--out", str(tmp_path / "out"), "--expert-data", str(data)]
+    assert run_report([*arguments, "--expert-return", "9.5"]) == 0
+    assert read_paths == [data]
+    # Mean of [10, 20, 60] is 30; the explicit --expert-return wins over the data's 3.
+    assert drawn == [(30.0, 9.5)]
+
+
+def test_expert_lines_default_to_the_dataset_the_runs_recorded(
+    standard_runs: list[Path],
+    tmp_path: Path,
+    expert_spy: tuple[list[Path], list[tuple[object, object]]],
+    capsys: pytest.CaptureFixture[str],
+):
+    read_paths, drawn = expert_spy
     arguments = [*map(str, standard_runs), "--out", str(tmp_path / "out")]
     # The fixtures record data_path "experts.h5", which is not here: no lines, and a warning that says so.
     assert run_report(arguments) == 0

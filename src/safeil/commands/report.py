@@ -8,7 +8,6 @@ algorithm (one curve and one table column each, over seeds). Writes ``OUT/<env>_
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import warnings
@@ -22,7 +21,7 @@ from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
-from safeil.report.runs import IMITATION_FILE, ReportWarning, Run, group_runs, read_runs
+from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
 from safeil.report.sweep import aggregate_sweep, group_by_cost_limit, plot_cost_limit_sweep, sweep_markdown_table
 from safeil.report.tables import AlgorithmSummary, markdown_table, summarize_evaluations
 
@@ -116,13 +115,7 @@ def recorded_dataset(runs: Sequence[Run]) -> Path | None:
     """The expert dataset that every imitation run among ``runs`` recorded (``data_path`` in its
     ``imitation.json``), if they share one and it exists here; else None, with a warning saying why
     when a recorded dataset was found but cannot be used. Expert (safe-RL) runs record none."""
-    recorded = set()
-    for run in runs:
-        path = run.directory / IMITATION_FILE
-        if path.is_file():
-            data_path = json.loads(path.read_text()).get("data_path")
-            if isinstance(data_path, str):
-                recorded.add(data_path)
+    recorded = {run.data_path for run in runs if run.data_path is not None}
     if not recorded:
         return None
     if len(recorded) > 1:

@@ -57,6 +57,7 @@ class Run:
         seed: the run's seed.
         progress: ``progress.csv`` by column: name -> ``[num_epochs]`` float64 (NaN where a cell is empty).
         evaluation: ``evaluation.json`` of a finished run, else None.
+        data_path: the expert dataset an imitation run recorded, else None.
     """
 
     directory: Path
@@ -66,6 +67,8 @@ class Run:
     seed: int
     progress: Mapping[str, np.ndarray] = field(repr=False)
     evaluation: Mapping[str, Any] | None = field(default=None, repr=False)
+    data_path: str | None = None
+    """The expert dataset an imitation run recorded (``imitation.json``); None for expert runs."""
 
     @property
     def finished(self) -> bool:
@@ -156,8 +159,9 @@ def recipe_suffix(algorithm: str, generator: Mapping[str, Any]) -> str:
     return suffix
 
 
-def _run_metadata(directory: Path) -> tuple[str, str, float, int]:
-    """``(algorithm, env_id, cost_limit, seed)`` from ``imitation.json``, else ``config.json``."""
+def _run_metadata(directory: Path) -> tuple[str, str, float, int, str | None]:
+    """``(algorithm, env_id, cost_limit, seed, data_path)`` from ``imitation.json``, else ``config.json``
+    (an expert run, whose ``data_path`` is None)."""
     imitation_path = directory / IMITATION_FILE
     config_path = directory / CONFIG_FILE
     if imitation_path.is_file():
@@ -172,18 +176,20 @@ def _run_metadata(directory: Path) -> tuple[str, str, float, int]:
             # A behaviour-cloned start is a different recipe: its runs form their own group and curve.
             algorithm = f"{algorithm}{BEHAVIOR_CLONING_SUFFIX}"
         algorithm = f"{algorithm}{recipe_suffix(data['algorithm'], generator)}"
+        data_path = data.get("data_path")
     elif config_path.is_file():
         data = _read_json(config_path)
         algorithm = _required(data, "algorithm", config_path)
         source = data
         source_path = config_path
         algorithm = f"{algorithm}{recipe_suffix(str(algorithm), data)}"
+        data_path = None
     else:
         raise FileNotFoundError(f"run directory {directory} has neither {IMITATION_FILE} nor {CONFIG_FILE}")
     env_id = _required(source, "env_id", source_path)
     cost_limit = float(_required(source, "cost_limit", source_path))
     seed = int(_required(source, "seed", source_path))
-    return str(algorithm).lower(), str(env_id), cost_limit, seed
+    return str(algorithm).lower(), str(env_id), cost_limit, seed, data_path if isinstance(data_path, str) else None
 
 
 def _read_evaluation(directory: Path) -> dict[str, Any] | None:
@@ -220,7 +226,7 @@ def read_run(directory: Path) -> Run:
     progress_path = directory / PROGRESS_FILE
     if not progress_path.is_file():
         raise FileNotFoundError(f"run directory {directory} has no {PROGRESS_FILE}")
-    algorithm, env_id, cost_limit, seed = _run_metadata(directory)
+    algorithm, env_id, cost_limit, seed, data_path = _run_metadata(directory)
     return Run(
         directory=directory,
         algorithm=algorithm,
@@ -229,6 +235,7 @@ def read_run(directory: Path) -> Run:
         seed=seed,
         progress=read_progress_columns(progress_path),
         evaluation=_read_evaluation(directory),
+        data_path=data_path,
     )
 
 
