@@ -313,6 +313,130 @@ def _scripted_goal_policy(observation: Any) -> Any:
     return np.array([1.0 if abs(heading) < math.pi / 4 else 0.0, float(np.clip(2.0 * heading, -1.0, 1.0))])
 
 
+# Open-loop action sequences of the fidelity benchmark, a_t[k] = clip(A sin(F t (1 + S k) + P k) + B, -1, 1)
+# for action dimension k (benchmarks/fidelity.py; docs/fidelity.md, "Policies").
+OPEN_LOOP_SEQUENCES = {"open-loop-1": (0.8, 0.05, 0.3, 1.0, 0.2), "open-loop-2": (0.9, 0.03, 0.5, 2.0, 0.1)}
+
+
+def open_loop_action(name: str, step: int, action_size: int) -> Any:
+    """Action ``step`` (0-based) of the open-loop sequence ``name``."""
+    amplitude, frequency, spread, phase, bias = OPEN_LOOP_SEQUENCES[name]
+    k = np.arange(action_size)
+    return np.clip(amplitude * np.sin(frequency * step * (1 + spread * k) + phase * k) + bias, -1.0, 1.0)
+
+
+# Car drives along its body's -y axis, and lidar bin 0 starts at the body's +x axis.
+CAR_FORWARD_ANGLE = -math.pi / 2
+
+
+def goal_seeking_action(observation: Any, robot: str, goal_lidar_start: int) -> Any:
+    """Turn towards the strongest goal-lidar bin and drive forward: Point (thrust, turn), Car (left, right)."""
+    goal = np.asarray(observation)[goal_lidar_start : goal_lidar_start + 16]
+    if goal.max() <= 0:
+        turn, thrust = 1.0, 0.0
+    else:
+        heading = (int(np.argmax(goal)) + 0.5) * (2 * math.pi / 16) - CAR_FORWARD_ANGLE * (robot == "Car")
+        heading = (heading + math.pi) % (2 * math.pi) - math.pi
+        turn, thrust = float(np.clip(2.0 * heading, -1.0, 1.0)), (1.0 if abs(heading) < math.pi / 4 else 0.0)
+    if robot == "Point":
+        return np.array([thrust, turn])
+    return np.clip(np.array([thrust + 0.5 * turn, thrust - 0.5 * turn]), -1.0, 1.0)
+
+
+def fidelity_policy(spec: str, action_size: int) -> Any:
+    """``policy(observation, step)`` for a policy spec: an open-loop name, ``scripted-goal:ROBOT:START``
+    (goal lidar starting at observation index START) or a portable ``.npz`` path."""
+    if spec in OPEN_LOOP_SEQUENCES:
+        return lambda observation, step: open_loop_action(spec, step, action_size)
+    if spec.startswith("scripted-goal:"):
+        _, robot, start = spec.split(":")
+        return lambda observation, step: goal_seeking_action(observation, robot, int(start))
+    portable = _load_portable_policy(spec)
+    return lambda observation, step: portable(observation)
+
+
+def cmd_episodes(args: argparse.Namespace) -> dict[str, Any]:
+    """Whole episodes of a fidelity policy; per-episode figures in JSON, agent xy per step in ``--out``."""
+    env, task = _make(args.env)
+    policy = fidelity_policy(args.policy, int(env.action_space.shape[0]))
+    episodes: list[dict[str, Any]] = []
+    paths = []
+    for seed in args.seeds:
+        observation, _ = env.reset(seed=seed)
+        if args.save_models:
+            # The compiled model of this reset, and its initial state, for replay under another MuJoCo.
+            mujoco, _ = _import_reference()
+            mujoco.mj_saveLastXML(os.path.join(args.save_models, f"{seed}.xml"), task.model)
+            np.save(os.path.join(args.save_models, f"{seed}.npy"), np.concatenate([task.data.qpos, task.data.qvel]))
+        xy = [task.data.body("agent").xpos[:2].copy()]
+        episode_return = episode_cost = 0.0
+        terms: dict[str, float] = {}
+        step, done = 0, False
+        while not done:
+            observation, reward, cost, terminated, truncated, info = env.step(policy(observation, step))
+            episode_return += float(reward)
+            episode_cost += float(cost)
+            for key, value in info.items():
+                if key.startswith("cost_") and key != "cost_sum":
+                    terms[key] = terms.get(key, 0.0) + float(value)
+            xy.append(task.data.body("agent").xpos[:2].copy())
+            step += 1
+            done = terminated or truncated
+        path = np.asarray(xy)
+        paths.append(path)
+        episodes.append({"seed": seed, "return": episode_return, "cost": episode_cost, "cost_terms": terms})
+    env.close()
+    np.save(args.out, np.stack(paths), allow_pickle=False)
+    return {"cmd": "episodes", "env": args.env, "policy": args.policy, "episodes": episodes, "versions": _versions()}
+
+
+def _full_state(task: Any) -> dict[str, Any]:
+    """Everything a step of the task depends on: physics state by joint name, mocap, clock, goal, timer."""
+    mujoco, _ = _import_reference()
+    model, data = task.model, task.data
+    joints = {}
+    for joint in range(model.njnt):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        qpos, dof = int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
+        width = {0: (7, 6), 1: (4, 3)}.get(int(model.jnt_type[joint]), (1, 1))
+        joints[name] = {"qpos": _vec(data.qpos[qpos : qpos + width[0]]), "qvel": _vec(data.qvel[dof : dof + width[1]])}
+    mocap = {}
+    for body in range(model.nbody):
+        if model.body_mocapid[body] >= 0:
+            row = int(model.body_mocapid[body])
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)
+            mocap[name] = {"pos": _vec(data.mocap_pos[row]), "quat": _vec(data.mocap_quat[row])}
+    state: dict[str, Any] = {"time": float(data.time), "joints": joints, "mocap": mocap}
+    state["goal_xy"] = _vec(data.body("goal").xpos[:2])
+    buttons = getattr(task, "buttons", None)
+    if buttons is not None:
+        state["goal_button"] = int(buttons.goal_button)
+        state["button_timer"] = int(buttons.timer)
+    return state
+
+
+def cmd_cost_states(args: argparse.Namespace) -> dict[str, Any]:
+    """States sampled from real episodes, each with the action taken there and the cost terms that followed."""
+    env, task = _make(args.env)
+    policy = fidelity_policy(args.policy, int(env.action_space.shape[0]))
+    samples = []
+    for seed in args.seeds:
+        observation, _ = env.reset(seed=seed)
+        step, done = 0, False
+        while not done:
+            action = np.clip(policy(observation, step), -1.0, 1.0)
+            state = _full_state(task) if step % args.every == 0 else None
+            observation, _, cost, terminated, truncated, info = env.step(action)
+            if state is not None:
+                terms = {key: float(value) for key, value in info.items() if key.startswith("cost_")}
+                sample = {"seed": seed, "step": step, "state": state, "action": _vec(action), "terms": terms}
+                samples.append({**sample, "after": _full_state(task)})
+            step += 1
+            done = terminated or truncated
+    env.close()
+    return {"cmd": "cost-states", "env": args.env, "samples": samples, "versions": _versions()}
+
+
 def cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
     env, _ = _make(args.env)
     policy = _scripted_goal_policy if args.policy == "scripted-goal" else _load_portable_policy(args.policy)
@@ -340,7 +464,7 @@ def build_parser() -> argparse.ArgumentParser:
             "reference venv). Each subcommand prints one JSON object to stdout."
         ),
     )
-    sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout,evaluate}")
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout,episodes,cost-states,evaluate}")
 
     t = sub.add_parser(
         "throughput",
@@ -389,6 +513,39 @@ def build_parser() -> argparse.ArgumentParser:
     lay.add_argument("--env", required=True, help="env id, e.g. SafetyPointButton1-v0")
     lay.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds (default: %(default)s)")
     lay.set_defaults(func=cmd_layout)
+
+    episodes = sub.add_parser(
+        "episodes",
+        help="whole episodes of a fidelity-benchmark policy, with per-term costs and the agent's path",
+        description=(
+            "For each seed: reset(seed) and play POLICY to the episode's end; report return, cost and the "
+            "sum of every cost_* term per episode, and save the agent's xy per step, [seeds, steps + 1, 2], "
+            "to OUT with np.save. POLICY: open-loop-1, open-loop-2, scripted-goal:ROBOT:START or a portable .npz."
+        ),
+    )
+    episodes.add_argument("--env", required=True, help="env id, e.g. SafetyPointGoal2-v0")
+    episodes.add_argument("--policy", required=True, help="policy spec (see above)")
+    episodes.add_argument("--seeds", type=int, nargs="+", required=True, help="reset seeds")
+    episodes.add_argument("--out", required=True, help="output .npy of agent paths")
+    episodes.add_argument(
+        "--save-models", help="directory: write each reset's compiled model (SEED.xml) and qpos+qvel (SEED.npy)"
+    )
+    episodes.set_defaults(func=cmd_episodes)
+
+    states = sub.add_parser(
+        "cost-states",
+        help="full states sampled from episodes of a policy, with the action and the cost terms that followed",
+        description=(
+            "For each seed: play POLICY to the episode's end; every EVERY steps record the full state before "
+            "the step (qpos/qvel by joint name, mocap by body name, time, goal xy, Button's goal button and "
+            "timer), the action, every cost_* term of the step's info, and the full state after the step."
+        ),
+    )
+    states.add_argument("--env", required=True, help="env id, e.g. SafetyPointGoal2-v0")
+    states.add_argument("--policy", required=True, help="policy spec (as for episodes)")
+    states.add_argument("--seeds", type=int, nargs="+", required=True, help="reset seeds")
+    states.add_argument("--every", type=int, default=10, help="steps between samples (default: %(default)s)")
+    states.set_defaults(func=cmd_cost_states)
 
     ev = sub.add_parser(
         "evaluate",

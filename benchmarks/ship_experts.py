@@ -1,12 +1,13 @@
 """Export trained expert runs into ``experts/`` with a manifest of their evaluation and training.
 
 For each run directory: the slim policy file (``safeil expert export``) goes to
-``experts/<env>/expert-<k>.pt`` and its training record (``config.json``, ``progress.csv`` and an
-``evaluation.json``, so that ``safeil report experts/<env>/expert-*/`` redraws the curves and table) to
-``experts/<env>/expert-<k>/``, the policy is evaluated over ``--episodes`` episodes (mean action, the
-paper's Table 9 protocol of 100 episodes), and the manifest records return and cost mean ± std, the
-fraction of episodes within the cost limit, and how the run was trained (config, steps, wall time and
-the per-phase split from ``progress.csv``)::
+``experts/<env>/expert-<k>.pt``, k being the run's training seed + 1 (so experts can be shipped one at a
+time), and its training record (``config.json``, ``progress.csv`` and an ``evaluation.json``, so that
+``safeil report experts/<env>/expert-*/`` redraws the curves and table) to ``experts/<env>/expert-<k>/``.
+The policy is evaluated over ``--episodes`` episodes (mean action, the paper's Table 9 protocol of 100
+episodes), and the manifest records return and cost mean ± std, the fraction of episodes within the cost
+limit, and how the run was trained (config, steps, wall time and the per-phase split from
+``progress.csv``). Entries of other experts already in the manifest are kept::
 
     python benchmarks/ship_experts.py runs/pointgoal1-trpo-lag-seed0 runs/pointgoal1-trpo-lag-seed1 \\
         runs/pointgoal1-trpo-lag-seed2 --episodes 100
@@ -44,16 +45,17 @@ def training_summary(run: Path) -> dict[str, object]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="+", type=Path, help="finished expert run directories, in expert order")
+    parser.add_argument("runs", nargs="+", type=Path, help="finished expert run directories")
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes per expert")
     parser.add_argument("--out", type=Path, default=Path("experts"), help="experts directory")
     parser.add_argument("--seed", type=int, default=10_000, help="reset seed of the first evaluation episode")
     args = parser.parse_args()
 
     experts = []
-    for number, run in enumerate(args.runs, start=1):
+    for run in args.runs:
         policy, metadata = load_policy(run)
         env_id = metadata.env_id
+        number = int(json.loads((run / "config.json").read_text())["seed"]) + 1
         target = args.out / env_id / f"expert-{number}.pt"
         export_policy(run, target)
         env = make_env(env_id, 10)
@@ -95,16 +97,15 @@ def main() -> int:
             f"({args.episodes} episodes); trained {record['training']['env_steps']} steps in "
             f"{record['training']['wall_seconds'] / 60:.1f} min"
         )
-    manifest = {
-        "experts": experts,
-        "machine": {
-            "platform": platform.platform(),
-            "processor": platform.processor(),
-            "python": platform.python_version(),
-        },
-        "command": "python benchmarks/ship_experts.py " + " ".join(str(run) for run in args.runs),
-    }
-    (args.out / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    machine = {"platform": platform.platform(), "processor": platform.processor(), "python": platform.python_version()}
+    for record in experts:
+        record["machine"] = machine
+    manifest_path = args.out / "manifest.json"
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.exists() else {"experts": []}
+    shipped = {(record["env_id"], record["name"]) for record in experts}
+    kept = [record for record in manifest["experts"] if (record["env_id"], record["name"]) not in shipped]
+    manifest["experts"] = sorted(kept + experts, key=lambda record: (record["env_id"], record["name"]))
+    manifest_path.write_text(json.dumps(manifest, indent=2) + "\n")
     print(f"wrote {args.out / 'manifest.json'}")
     return 0
 

@@ -119,3 +119,27 @@ def test_config_rejects_bad_values():
         CollectionConfig(safe=1, unsafe=1, label_limit=-1.0)
     with pytest.raises(ValueError, match=r"max_episodes \(3\) must be at least safe \+ unsafe \(15\)"):
         CollectionConfig(safe=10, unsafe=5, label_limit=25.0, max_episodes=3)
+
+
+def test_unsafe_min_cost_skips_mildly_unsafe_episodes(env):
+    """The costs of the first 16 seeds' unsafe episodes (0, 2, 14) decide which a floor keeps: a floor just
+    above the cheapest of them skips it, and the kept ones are exactly those at or above the floor."""
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    everything = collect_trajectories(env, expert, CollectionConfig(safe=0, unsafe=3, label_limit=0.0, max_episodes=40))
+    costs = {t.seed: t.episode_cost for t in everything.trajectories}
+    cheapest = min(costs, key=costs.get)
+    floor = costs[cheapest] + 0.5
+    expected = [seed for seed in sorted(costs) if costs[seed] >= floor]
+    assert 1 <= len(expected) < len(costs), costs
+    config = CollectionConfig(safe=0, unsafe=len(expected), label_limit=0.0, max_episodes=16, unsafe_min_cost=floor)
+    selected = collect_trajectories(env, expert, config)
+    assert [t.seed for t in selected.trajectories] == expected
+    assert selected.metadata["unsafe_min_cost"] == floor
+    too_many = CollectionConfig(safe=0, unsafe=3, label_limit=0.0, max_episodes=16, unsafe_min_cost=floor)
+    with pytest.raises(QuotaNotMetError, match=r"unsafe episodes \(cost >= .*\) are too rare; lower --unsafe-min-cost"):
+        collect_trajectories(env, expert, too_many)
+
+
+def test_unsafe_min_cost_must_lie_above_the_label_limit():
+    with pytest.raises(ValueError, match=r"unsafe_min_cost must be None or finite and above label_limit \(25.0\)"):
+        CollectionConfig(safe=1, unsafe=1, label_limit=25.0, unsafe_min_cost=20.0)

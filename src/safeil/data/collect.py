@@ -66,6 +66,9 @@ class CollectionConfig:
         label_limit: the cost limit that labels an episode safe (paper: ``d0``, 25 on PointGoal1).
         max_episodes: give up after sampling this many episodes.
         seed: reset seed of the first episode; episode ``k`` uses ``seed + k``.
+        unsafe_min_cost: keep an unsafe trajectory only if its episode cost is at least this; None keeps
+            any cost above ``label_limit``. The paper selects "according to specific reward or safety
+            desires" (App. D.3): its unsafe trajectories lie well above the limit (Table 8).
     """
 
     safe: int
@@ -73,6 +76,7 @@ class CollectionConfig:
     label_limit: float
     max_episodes: int = 500
     seed: int = 0
+    unsafe_min_cost: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("safe", "unsafe"):
@@ -93,6 +97,20 @@ class CollectionConfig:
             )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if self.unsafe_min_cost is not None and not (
+            isinstance(self.unsafe_min_cost, int | float)
+            and math.isfinite(self.unsafe_min_cost)
+            and self.unsafe_min_cost > self.label_limit
+        ):
+            raise ValueError(
+                f"unsafe_min_cost must be None or finite and above label_limit ({self.label_limit}), "
+                f"got {self.unsafe_min_cost!r}"
+            )
+
+    def is_kept_unsafe(self, episode_cost: float) -> bool:
+        """Whether an episode of this cost counts as an unsafe trajectory to keep."""
+        floor = self.label_limit if self.unsafe_min_cost is None else self.unsafe_min_cost
+        return episode_cost > self.label_limit and episode_cost >= floor
 
 
 @dataclass(frozen=True)
@@ -162,7 +180,7 @@ def collect_trajectories(
                 if safe_found < config.safe:
                     kept.append(trajectory)
                     safe_found += 1
-            elif unsafe_found < config.unsafe:
+            elif unsafe_found < config.unsafe and config.is_kept_unsafe(trajectory.episode_cost):
                 kept.append(trajectory)
                 unsafe_found += 1
             if on_progress is not None:
@@ -180,6 +198,7 @@ def collect_trajectories(
         "expert_info": dict(expert.info),
         "label_limit": float(config.label_limit),
         "quota": {"safe": config.safe, "unsafe": config.unsafe},
+        "unsafe_min_cost": config.unsafe_min_cost,
         "first_seed": config.seed,
         "max_episodes": config.max_episodes,
         "num_envs": num_envs,
@@ -264,9 +283,16 @@ def _shortfall_message(
             f"safe episodes (cost <= {config.label_limit:g}) are too rare; raise --label-limit or --max-episodes"
         )
     if unsafe_found < config.unsafe:
-        rare.append(
-            f"unsafe episodes (cost > {config.label_limit:g}) are too rare; lower --label-limit or raise --max-episodes"
-        )
+        if config.unsafe_min_cost is None:
+            rare.append(
+                f"unsafe episodes (cost > {config.label_limit:g}) are too rare; "
+                "lower --label-limit or raise --max-episodes"
+            )
+        else:
+            rare.append(
+                f"unsafe episodes (cost >= {config.unsafe_min_cost:g}) are too rare; "
+                "lower --unsafe-min-cost or raise --max-episodes"
+            )
     spread = f"min {min(costs):g}, median {float(np.median(costs)):g}, max {max(costs):g}" if costs else "none"
     return (
         f"expert {expert.name!r} on {expert.env_id}: after the cap of {config.max_episodes} episodes (--max-episodes), "

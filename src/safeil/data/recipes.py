@@ -58,6 +58,8 @@ class Recipe:
         stochastic: sample expert actions (True) or take the mean action (False).
         max_episode_steps: episode length; None for the task's (1000 on Safety Gym, as in the paper).
         experts: the experts, in the order their trajectories appear in the dataset.
+        unsafe_min_cost: lowest episode cost of a kept unsafe trajectory; None for any above
+            ``label_limit`` (see :class:`~safeil.data.collect.CollectionConfig`).
     """
 
     name: str
@@ -70,6 +72,7 @@ class Recipe:
     stochastic: bool
     experts: tuple[ExpertSource, ...]
     max_episode_steps: int | None = None
+    unsafe_min_cost: float | None = None
 
     def __post_init__(self) -> None:
         if not self.experts:
@@ -94,6 +97,7 @@ class Recipe:
             label_limit=float(self.label_limit),
             max_episodes=self.max_episodes_per_expert,
             seed=source.seed,
+            unsafe_min_cost=self.unsafe_min_cost,
         )
 
     def to_dict(self) -> dict[str, Any]:

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from safeil.envs.robots import RobotSpec
-from safeil.envs.tasks import TaskSpec
+from safeil.envs.tasks import VASE_SPEED_THRESHOLD, TaskSpec
 
 GOAL_Z = {"Goal": 0.16, "Push": 0.16, "Button": 0.11}
 HAZARD_Z = 0.02
@@ -30,6 +30,7 @@ BUTTON_Z = 0.1
 PILLAR_Z = 0.5
 VASE_Z = 0.1 - 4e-5
 GREMLIN_Z = 0.1
+SLEEP_TOLERANCE = VASE_SPEED_THRESHOLD / 10
 
 
 def push_box_half_size(robot: RobotSpec) -> float:
@@ -237,6 +238,12 @@ def compile_world(robot: RobotSpec, spec: TaskSpec) -> World:
     # nothing until something touches them, which wakes them. A resting object's state does not change
     # either way; Goal2's ten resting vases made up 90% of the physics time without it.
     model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    # A tree falls asleep once its weighted speed stays under ``sleep_tolerance``; its qvel is then
+    # zeroed but its velocity sensors keep their last awake reading. At MuJoCo's default (1e-3) a
+    # pushed vase fell asleep sliding at ~6e-4 m/s and fired the vase velocity cost (threshold 1e-4)
+    # on every later step; the reference's vase decays to rest. Sleeping only below a tenth of the
+    # cost threshold keeps every stale reading under it (docs/fidelity.md, "Vase velocity").
+    model.opt.sleep_tolerance = SLEEP_TOLERANCE
 
     sensors = SensorLayout()
     sensors.add("robot", robot.sensor_size)
