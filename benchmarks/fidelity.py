@@ -24,6 +24,7 @@ asked; it exits 1 when a reset already differs (trajectories part at step 0), wh
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import subprocess
 import sys
@@ -327,13 +328,16 @@ def cost_semantics(task: str, python: str, policy: str, seeds: tuple[int, ...], 
     samples = json.loads(completed.stdout)["samples"]
     env = gym.make(f"safeil/{task}-v0")
     engine = env.unwrapped.engine  # type: ignore[attr-defined]
-    results: dict[str, Any] = {"task": task, "policy": policy.split(":")[0]}
+    results: dict[str, Any] = {"task": task, "policy": policy.split(":")[0], "record": recorded_samples(task, samples)}
     for mode in ("evaluated", "stepped"):
         counts: dict[str, dict[str, int]] = {}
         mismatches = []
         for sample in samples:
             env.reset(seed=sample["seed"])
-            ours = (evaluate_costs if mode == "evaluated" else step_costs)(engine, sample)
+            if mode == "evaluated":
+                ours = evaluate_costs(engine, sample["after"], button_state(sample["state"]))
+            else:
+                ours = step_costs(engine, sample)
             for name in sorted(set(ours) | set(sample["terms"])):
                 count = counts.setdefault(name, {"samples": 0, "fired": 0, "differ": 0})
                 theirs = sample["terms"].get(name)
@@ -345,6 +349,29 @@ def cost_semantics(task: str, python: str, policy: str, seeds: tuple[int, ...], 
         results[mode] = {"terms": counts, "mismatches": mismatches}
     env.close()
     return results
+
+
+def button_state(state: dict[str, Any]) -> tuple[int, int] | None:
+    """(goal button, timer) of a Button state, None for the other tasks."""
+    return (state["goal_button"], state["button_timer"]) if "goal_button" in state else None
+
+
+def recorded_samples(task: str, samples: list[dict[str, Any]], fired: int = 12, quiet: int = 4) -> list[dict]:
+    """A few samples to keep as test data (benchmarks/reference_data/cost_states.json.gz): up to ``fired``
+    whose reference cost fired, and ``quiet`` whose did not, each reduced to what the cost rule reads."""
+    chosen = [s for s in samples if s["terms"].get("cost_sum")][:fired]
+    chosen += [s for s in samples if not s["terms"].get("cost_sum")][:quiet]
+    return [
+        {
+            "task": task,
+            "seed": s["seed"],
+            "step": s["step"],
+            "after": s["after"],
+            "button_before": button_state(s["state"]),
+            "terms": s["terms"],
+        }
+        for s in chosen
+    ]
 
 
 def _cost_dict(result_terms: dict, valid: dict, costs: np.ndarray) -> dict[str, float]:
@@ -360,21 +387,14 @@ def step_costs(engine: Any, sample: dict[str, Any]) -> dict[str, float]:
     return _cost_dict(result.cost_terms, result.cost_terms_valid, result.costs)
 
 
-def evaluate_costs(engine: Any, sample: dict[str, Any]) -> dict[str, float]:
-    """Cost terms safeil's rules give the reference's state after its step (no physics in between)."""
-    load_full_state(engine, sample["after"])
-    # The timer a Button step reads is the one before its tick (spec 1, step 5).
-    if "button_timer" in sample["state"]:
-        engine.button_timer[0] = sample["state"]["button_timer"]
-    sensordata = engine.sensordata[:1]
-    agent_xy = engine.world.sensors.view(sensordata, "agent_pos")[:, :2]
-    touching = goal_met = None
-    if engine.spec.task == "Button":
-        touching = engine.world.sensors.view(sensordata, "buttons_contact") > 0
-        goal_met = touching[np.arange(1), engine.goal_button[:1]]
-    else:
-        goal_met = np.zeros(1, dtype=bool)
-    terms, valid, costs = engine._costs(sensordata, agent_xy, touching, goal_met)
+def evaluate_costs(engine: Any, after: dict[str, Any], button_before: tuple[int, int] | None) -> dict[str, float]:
+    """Cost terms safeil's rules give the reference's state ``after`` its step (no physics in between).
+    A Button step's cost reads the goal button and timer from before the step's goal change and timer
+    tick (spec 1, steps 4-6), hence ``button_before`` = (goal button, timer)."""
+    load_full_state(engine, after)
+    if button_before is not None:
+        engine.goal_button[0], engine.button_timer[0] = button_before
+    terms, valid, costs = engine.costs_at(engine.sensordata)
     return _cost_dict(terms, valid, costs)
 
 
@@ -504,6 +524,9 @@ def main() -> int:
         if args.write:
             records = REPOSITORY / "benchmarks" / "results" / "fidelity"
             records.mkdir(parents=True, exist_ok=True)
+            records_written = [sample for row in rows for sample in row.pop("record")]
+            with gzip.open(REPOSITORY / "benchmarks" / "reference_data" / "cost_states.json.gz", "wt") as handle:
+                json.dump({"seeds": list(seeds), "every": args.every, "samples": records_written}, handle)
             (records / "cost_semantics.json").write_text(
                 json.dumps({"seeds": list(seeds), "every": args.every, "rows": rows}, indent=1)
             )

@@ -225,6 +225,8 @@ def test_physics_instability_truncates_only_that_sub_env(poison):
             np.testing.assert_array_equal(info["physics_error"], [False, True, False])
             np.testing.assert_array_equal(truncated, [False, True, False])
             assert not terminated.any()
+            # The blown-up step earns and costs nothing, whatever its readings were.
+            assert rewards[1] == 0.0 and info["cost"][1] == 0.0
         else:
             assert not info["physics_error"].any() and not truncated.any()
     # Sub-env 1 was reset: it runs on, finite, from a fresh layout.
@@ -238,5 +240,28 @@ def test_physics_instability_single_env():
     env.unwrapped.engine.datas[0].qvel[:] = 1e10
     obs, reward, terminated, truncated, info = env.step(np.zeros(2))
     assert info["physics_error"] is True and truncated and not terminated
-    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+    assert np.all(np.isfinite(obs)) and reward == 0.0 and info["cost"] == 0.0
     env.close()
+
+
+@pytest.mark.parametrize("task", [("Point", "Goal", 1), ("Car", "Button", 1), ("Doggo", "Push", 2)])
+def test_stepping_before_reset_needs_a_reset(task):
+    vector = SafetyNavVectorEnv(*task, num_envs=2)
+    with pytest.raises(gym.error.ResetNeeded, match="reset"):
+        vector.step(np.zeros((2, vector.engine.action_size)))
+    vector.reset(seed=0)
+    vector.step(np.zeros((2, vector.engine.action_size)))
+    vector.close()
+
+
+def test_action_dtypes_follow_gymnasium_box():
+    vector = SafetyNavVectorEnv("Point", "Goal", 1, num_envs=2)
+    vector.reset(seed=0)
+    with pytest.raises(ValueError, match="dtype complex128"):
+        vector.step(np.zeros((2, 2), dtype=np.complex128))
+    with pytest.raises(ValueError, match="dtype <U1"):
+        vector.step(np.full((2, 2), "1"))
+    vector.step(np.ones((2, 2), dtype=np.int64))  # integers cast safely, as Box.contains allows
+    assert vector.single_action_space.contains(np.ones(2, dtype=np.int64).astype(np.float64))
+    assert not vector.single_action_space.contains(np.ones(2, dtype=np.complex128))
+    vector.close()

@@ -625,6 +625,14 @@ class SafetyNavEngine:
         np.minimum(np.maximum(rewards, -REWARD_CLIP, out=rewards), REWARD_CLIP, out=rewards)
 
         cost_terms, cost_terms_valid, costs = self._costs(sensordata, agent_xy, touching, goal_met)
+        if np.logical_or.reduce(physics_error):
+            # A blown-up step's readings are meaningless: it earns nothing and costs nothing, and the
+            # truncation is flagged as a physics error.
+            rewards[physics_error] = 0.0
+            costs[physics_error] = 0.0
+            for term in cost_terms.values():
+                term[physics_error] = 0.0
+            goal_met = goal_met & ~physics_error
 
         if spec.task == "Button":
             self.button_timer = np.maximum(self.button_timer - 1, 0)
@@ -647,6 +655,18 @@ class SafetyNavEngine:
             physics_error=physics_error,
             clipped_actions=clipped_actions,
         )
+
+    def costs_at(self, sensordata: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
+        """The cost rule ``step`` applies after its physics (spec 6), for every world whose sensors read
+        ``sensordata`` ``[N, nsensordata]``, with the worlds' current hazards, goal button and Button timer:
+        per-term indicators, their validity, and ``cost_sum``."""
+        view = self.world.sensors.view
+        touching = None
+        goal_met = np.zeros(self.num_worlds, dtype=bool)
+        if self.spec.task == "Button":
+            touching = view(sensordata, "buttons_contact") > 0
+            goal_met = touching[self._world_indices, self.goal_button]
+        return self._costs(sensordata, view(sensordata, "agent_pos")[:, :2], touching, goal_met)
 
     def _costs(
         self, sensordata: np.ndarray, agent_xy: np.ndarray, touching: np.ndarray | None, goal_met: np.ndarray

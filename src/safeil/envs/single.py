@@ -68,8 +68,8 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
-            raise RuntimeError("the episode is over (or never started): call reset() before step()")
-        array = np.asarray(action, dtype=np.float64)
+            raise gym.error.ResetNeeded("the episode is over (or never started): call reset() before step()")
+        array = np.asarray(action)
         if array.shape != (self.engine.action_size,):
             raise ValueError(f"action must have shape ({self.engine.action_size},), got {array.shape}")
         raw = self.engine.step(validate_actions(array[None], 1, self.engine.action_size))

@@ -51,9 +51,14 @@ def validate_actions(actions: Any, num_envs: int, action_size: int) -> np.ndarra
     """Check a batch of actions: shape ``[num_envs, action_size]`` and finite values.
 
     Raises:
-        ValueError: naming the expected shape, or the first sub-environment with a NaN/inf action.
+        ValueError: naming the expected shape, a dtype that does not cast safely to float64 (Gymnasium's
+            ``Box.contains`` rule: complex, object or string actions), or the first sub-environment
+            with a NaN/inf action.
     """
-    array = np.asarray(actions, dtype=np.float64)
+    array = np.asarray(actions)
+    if not np.can_cast(array.dtype, np.float64):
+        raise ValueError(f"actions must be real numbers (a dtype that casts safely to float64), got dtype {array.dtype}")
+    array = array.astype(np.float64, copy=False)
     if array.shape != (num_envs, action_size):
         raise ValueError(f"actions must have shape ({num_envs}, {action_size}), got {array.shape}")
     # One reduction over the whole batch in the common case (a ufunc reduce, without .all()'s wrapper);
@@ -115,6 +120,7 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
         self._render_kwargs = render_kwargs
         self._renderer: Any = None
         self.task_name = f"{robot}{task}{level}"
+        self._needs_reset = True
 
     # -------------------------------------------------------- safeil protocol
 
@@ -123,6 +129,7 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
             if seed is not None:
                 self.engine.seed_world(index, value)
         self.engine.reset_worlds(np.arange(self.num_envs))
+        self._needs_reset = False
         return self.engine.observations()
 
     def step_batch(self, actions: np.ndarray) -> VectorStep:
@@ -132,6 +139,8 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
     def _step(self, actions: Any, with_info: bool = True) -> tuple[VectorStep, dict[str, Any]]:
         """One batched step with same-step autoreset; the info dict only ``with_info`` (``step_batch``
         has no use for it, and building it is a measurable part of a step's Python work)."""
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step(): the worlds hold no episode yet")
         engine = self.engine
         checked = validate_actions(actions, self.num_envs, engine.action_size)
         raw = engine.step(checked)
