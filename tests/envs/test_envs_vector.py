@@ -257,9 +257,9 @@ def test_stepping_before_reset_needs_a_reset(task):
 def test_action_dtypes_follow_gymnasium_box():
     vector = SafetyNavVectorEnv("Point", "Goal", 1, num_envs=2)
     vector.reset(seed=0)
-    with pytest.raises(ValueError, match="dtype complex128"):
+    with pytest.raises(ValueError, match="got complex128"):
         vector.step(np.zeros((2, 2), dtype=np.complex128))
-    with pytest.raises(ValueError, match="dtype <U1"):
+    with pytest.raises(ValueError, match="got <U1"):
         vector.step(np.full((2, 2), "1"))
     vector.step(np.ones((2, 2), dtype=np.int64))  # integers cast safely, as Box.contains allows
     assert vector.single_action_space.contains(np.ones(2, dtype=np.int64).astype(np.float64))

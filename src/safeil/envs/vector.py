@@ -57,7 +57,7 @@ def validate_actions(actions: Any, num_envs: int, action_size: int) -> np.ndarra
     """
     array = np.asarray(actions)
     if not np.can_cast(array.dtype, np.float64):
-        raise ValueError(f"actions must be real numbers (a dtype that casts safely to float64), got dtype {array.dtype}")
+        raise ValueError(f"actions must be real numbers (a dtype that casts safely to float64), got {array.dtype}")
     array = array.astype(np.float64, copy=False)
     if array.shape != (num_envs, action_size):
         raise ValueError(f"actions must have shape ({num_envs}, {action_size}), got {array.shape}")
