@@ -277,11 +277,50 @@ def test_failed_write_leaves_the_previous_file_intact(tmp_path, dataset, monkeyp
     def fail(path):
         raise OSError("disk full")
 
-    monkeypatch.setattr(data_format, "seal", fail)
+    monkeypatch.setattr(data_format, "seal_handle", fail)
     with pytest.raises(OSError, match="disk full"):
         write_dataset(make_dataset([make_trajectory(5)]), path)
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["experts.h5"]
+
+
+def test_writer_never_follows_a_link_planted_at_a_temporary_name(tmp_path, dataset):
+    import os
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    # The writer once used the predictable name .NAME.partial-PID.
+    (tmp_path / f".experts.h5.partial-{os.getpid()}").symlink_to(victim)
+    path = write_dataset(dataset, tmp_path / "experts.h5")
+    assert victim.read_text() == "precious"
+    assert read_dataset(path).num_trajectories == dataset.num_trajectories
+
+
+def test_partials_of_killed_writers_are_removed_at_the_next_write(tmp_path, dataset):
+    import os
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".experts.h5.partial-{int(dead.stdout)}-abc123"
+    stale.write_bytes(b"half a dataset")
+    live = tmp_path / f".experts.h5.partial-{os.getppid()}-def456"  # a writer that still runs
+    live.write_bytes(b"in progress")
+    write_dataset(dataset, tmp_path / "experts.h5")
+    assert not stale.exists() and live.exists()
+
+
+def test_a_large_file_that_is_not_a_dataset_is_refused_from_its_first_bytes(tmp_path):
+    import time
+
+    big = tmp_path / "big.bin"
+    with big.open("wb") as handle:
+        handle.write(b"definitely not safeil")
+        handle.truncate(2 * 1024**3)  # 2 GiB, sparse: reading it whole would take seconds and 2 GiB
+    started = time.perf_counter()
+    with pytest.raises(UnreadableFileError, match="not a safeil expert dataset"):
+        read_dataset(big)
+    assert time.perf_counter() - started < 1.0
 
 
 def test_spaces_with_infinite_bounds_round_trip(tmp_path):

@@ -27,13 +27,13 @@ under the target name.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import math
 import os
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import h5py
 import numpy as np
@@ -54,6 +54,7 @@ from safeil.data.errors import (
 FORMAT_NAME = "safeil.expert_dataset"
 FORMAT_VERSION = 1
 USER_BLOCK_SIZE = 512
+HASH_CHUNK_BYTES = 1 << 20
 SPACE_ARRAYS = ("observation_low", "observation_high", "action_low", "action_high")
 ROOT_ATTRIBUTES = ("format", "format_version", "env_id", "metadata", "num_trajectories", "created_by", "sha256")
 TRAJECTORY_ATTRIBUTES = ("expert", "length", "episode_return", "episode_cost", "sha256")
@@ -174,31 +175,64 @@ def write_dataset(dataset: ExpertDataset, path: str | Path) -> Path:
     }
     root["sha256"] = header_checksum(root, spaces, checksums)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(f".{path.name}.partial-{os.getpid()}")
+    remove_stale_partials(path)
+    # mkstemp creates the file with O_EXCL (never through a link planted at its name); h5py writes through
+    # that same handle, which is renamed into place only once sealed.
+    descriptor, name = tempfile.mkstemp(prefix=f"{partial_prefix(path)}{os.getpid()}-", dir=path.parent)
+    temporary = Path(name)
     try:
-        with h5py.File(temporary, "w", userblock_size=USER_BLOCK_SIZE) as file:
-            for key, value in root.items():
-                file.attrs[key] = value
-            space_group = file.create_group("spaces")
-            for name, array in spaces.items():
-                space_group.create_dataset(name, data=array)
-            trajectory_groups = file.create_group("trajectories")
-            for index, (trajectory, provenance, checksum) in enumerate(
-                zip(dataset.trajectories, provenances, checksums, strict=True)
-            ):
-                group = trajectory_groups.create_group(trajectory_group_name(index))
-                for name, array in trajectory.arrays().items():
-                    group.create_dataset(name, data=np.ascontiguousarray(array))
-                for key, value in provenance.items():
-                    if value is not None:
-                        group.attrs[key] = value
-                group.attrs["sha256"] = checksum
-        seal(temporary)
+        with os.fdopen(descriptor, "w+b") as handle:
+            with h5py.File(handle, "w", userblock_size=USER_BLOCK_SIZE) as file:
+                for key, value in root.items():
+                    file.attrs[key] = value
+                space_group = file.create_group("spaces")
+                for space_name, array in spaces.items():
+                    space_group.create_dataset(space_name, data=array)
+                trajectory_groups = file.create_group("trajectories")
+                for index, (trajectory, provenance, checksum) in enumerate(
+                    zip(dataset.trajectories, provenances, checksums, strict=True)
+                ):
+                    group = trajectory_groups.create_group(trajectory_group_name(index))
+                    for array_name, array in trajectory.arrays().items():
+                        group.create_dataset(array_name, data=np.ascontiguousarray(array))
+                    for key, value in provenance.items():
+                        if value is not None:
+                            group.attrs[key] = value
+                    group.attrs["sha256"] = checksum
+            seal_handle(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
         os.replace(temporary, path)
     finally:
         if temporary.exists():
             temporary.unlink()
     return path
+
+
+def partial_prefix(path: Path) -> str:
+    """Name prefix of the temporary files a write to ``path`` goes through (``.NAME.partial-PID-…``)."""
+    return f".{path.name}.partial-"
+
+
+def remove_stale_partials(path: Path) -> list[Path]:
+    """Delete the temporary files that writers of ``path`` left when killed (their PID no longer runs)."""
+    removed = []
+    for candidate in path.parent.glob(f"{partial_prefix(path)}*"):
+        owner = candidate.name[len(partial_prefix(path)) :].split("-", 1)[0]
+        if owner.isdigit() and not _process_alive(int(owner)) and not candidate.is_symlink():
+            candidate.unlink(missing_ok=True)
+            removed.append(candidate)
+    return removed
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def read_dataset(path: str | Path) -> ExpertDataset:
@@ -213,26 +247,28 @@ def read_dataset(path: str | Path) -> ExpertDataset:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset file at {path}")
-    content = path.read_bytes()
-    try:
-        hdf5_bytes = verify_seal(content)
-    except DatasetError as error:
-        raise error.located(path=path) from None
-    try:
-        # h5py parses exactly the bytes whose digest was just verified.
-        file = h5py.File(io.BytesIO(content), "r")
-    except OSError as error:
-        raise UnreadableFileError(f"not a readable HDF5 file ({error})", path=path) from None
-    try:
-        with file:
-            return _read_open_file(file, hdf5_bytes)
-    except DatasetError as error:
-        raise error.located(path=path) from None
-    except (OSError, KeyError, RuntimeError, TypeError, UnicodeDecodeError) as error:
-        # h5py reports inconsistent object headers, heaps and B-trees this way, mid-read.
-        raise UnreadableFileError(
-            f"the HDF5 structure is inconsistent ({type(error).__name__}: {error})", path=path
-        ) from None
+    with path.open("rb") as handle:
+        try:
+            hdf5_bytes = verify_seal(handle)
+        except DatasetError as error:
+            raise error.located(path=path) from None
+        handle.seek(0)
+        try:
+            # h5py parses through the same handle whose bytes were just verified (a writer replaces a
+            # dataset by renaming a new file over it, which leaves this handle on the verified one).
+            file = h5py.File(handle, "r")
+        except OSError as error:
+            raise UnreadableFileError(f"not a readable HDF5 file ({error})", path=path) from None
+        try:
+            with file:
+                return _read_open_file(file, hdf5_bytes)
+        except DatasetError as error:
+            raise error.located(path=path) from None
+        except (OSError, KeyError, RuntimeError, TypeError, UnicodeDecodeError) as error:
+            # h5py reports inconsistent object headers, heaps and B-trees this way, mid-read.
+            raise UnreadableFileError(
+                f"the HDF5 structure is inconsistent ({type(error).__name__}: {error})", path=path
+            ) from None
 
 
 def seal(path: str | Path) -> None:
@@ -242,30 +278,37 @@ def seal(path: str | Path) -> None:
     offset and length of the HDF5 data and the SHA-256 of those bytes, then the SHA-256 of that JSON
     line; NUL padding fills it. :func:`read_dataset` checks it before HDF5 parses anything.
     """
-    path = Path(path)
-    with path.open("r+b") as handle:
-        handle.seek(USER_BLOCK_SIZE)
-        digest = hashlib.sha256()
-        length = 0
-        while chunk := handle.read(1 << 20):
-            digest.update(chunk)
-            length += len(chunk)
-        fields = {
-            "format_version": FORMAT_VERSION,
-            "hdf5_offset": USER_BLOCK_SIZE,
-            "hdf5_bytes": length,
-            "sha256": digest.hexdigest(),
-        }
-        line = json.dumps(fields, sort_keys=True, separators=(",", ":"))
-        block = f"{FORMAT_NAME}\n{line}\n{hashlib.sha256(line.encode()).hexdigest()}\n".encode()
-        if len(block) > USER_BLOCK_SIZE:
-            raise RuntimeError(f"header block of {len(block)} bytes does not fit in {USER_BLOCK_SIZE}")
-        handle.seek(0)
-        handle.write(block.ljust(USER_BLOCK_SIZE, b"\0"))
+    with Path(path).open("r+b") as handle:
+        seal_handle(handle)
 
 
-def verify_seal(content: bytes) -> int:
-    """Check the header block of a whole file's ``content``; return the length of its HDF5 data.
+def seal_handle(handle: BinaryIO) -> None:
+    """:func:`seal` on an open read-write binary handle."""
+    handle.seek(USER_BLOCK_SIZE)
+    digest = hashlib.sha256()
+    length = 0
+    while chunk := handle.read(HASH_CHUNK_BYTES):
+        digest.update(chunk)
+        length += len(chunk)
+    fields = {
+        "format_version": FORMAT_VERSION,
+        "hdf5_offset": USER_BLOCK_SIZE,
+        "hdf5_bytes": length,
+        "sha256": digest.hexdigest(),
+    }
+    line = json.dumps(fields, sort_keys=True, separators=(",", ":"))
+    block = f"{FORMAT_NAME}\n{line}\n{hashlib.sha256(line.encode()).hexdigest()}\n".encode()
+    if len(block) > USER_BLOCK_SIZE:
+        raise RuntimeError(f"header block of {len(block)} bytes does not fit in {USER_BLOCK_SIZE}")
+    handle.seek(0)
+    handle.write(block.ljust(USER_BLOCK_SIZE, b"\0"))
+
+
+def verify_seal(handle: BinaryIO) -> int:
+    """Check the header block of the file open as ``handle``; return the length of its HDF5 data.
+
+    Only the header block is read before its checks pass (so a large file that is not a dataset is
+    refused at once); the data are then hashed in chunks of ``HASH_CHUNK_BYTES``.
 
     Raises:
         EmptyDatasetError: for zero bytes.
@@ -274,20 +317,23 @@ def verify_seal(content: bytes) -> int:
         ChecksumError: when the header block or the data do not match their SHA-256.
         SchemaError: for an unsupported format version.
     """
-    if len(content) == 0:
+    size = os.fstat(handle.fileno()).st_size
+    handle.seek(0)
+    header = handle.read(USER_BLOCK_SIZE)
+    if size == 0:
         raise EmptyDatasetError("the file is empty (0 bytes)")
     magic = f"{FORMAT_NAME}\n".encode()
-    if not content.startswith(magic):
-        if content.startswith(b"\x89HDF\r\n\x1a\n"):
+    if not header.startswith(magic):
+        if header.startswith(b"\x89HDF\r\n\x1a\n"):
             raise UnreadableFileError("an HDF5 file without the safeil header block: not written by safeil.data")
-        if len(content) < len(magic) and magic.startswith(content):
-            raise TruncatedFileError(f"the file is truncated to {len(content)} bytes, inside its header block")
+        if len(header) < len(magic) and magic.startswith(header):
+            raise TruncatedFileError(f"the file is truncated to {len(header)} bytes, inside its header block")
         raise UnreadableFileError(f"not a safeil expert dataset: it does not start with {magic!r}")
-    if len(content) < USER_BLOCK_SIZE:
+    if size < USER_BLOCK_SIZE:
         raise TruncatedFileError(
-            f"the file is truncated to {len(content)} bytes, inside its {USER_BLOCK_SIZE}-byte header block"
+            f"the file is truncated to {size} bytes, inside its {USER_BLOCK_SIZE}-byte header block"
         )
-    lines = content[:USER_BLOCK_SIZE].rstrip(b"\0").split(b"\n")
+    lines = header.rstrip(b"\0").split(b"\n")
     if len(lines) != 4 or lines[3] != b"":
         raise ChecksumError("the header block is damaged (expected 3 lines)")
     line, line_digest = lines[1], lines[2]
@@ -307,20 +353,23 @@ def verify_seal(content: bytes) -> int:
         raise SchemaError(f"unsupported format_version {version}; this safeil reads version {FORMAT_VERSION}")
     if offset != USER_BLOCK_SIZE:
         raise SchemaError(f"hdf5_offset must be {USER_BLOCK_SIZE}, got {offset}")
-    actual_length = len(content) - offset
+    actual_length = size - offset
     if actual_length < expected_length:
         raise TruncatedFileError(
-            f"the file is truncated: {len(content)} bytes, the header block says {offset + expected_length}"
+            f"the file is truncated: {size} bytes, the header block says {offset + expected_length}"
         )
     if actual_length > expected_length:
         raise UnreadableFileError(
             f"the file has {actual_length - expected_length} unexpected bytes after its recorded end "
             f"({offset + expected_length} bytes)"
         )
-    actual_digest = hashlib.sha256(memoryview(content)[offset:]).hexdigest()
-    if actual_digest != expected_digest:
+    digest = hashlib.sha256()
+    handle.seek(offset)
+    while chunk := handle.read(HASH_CHUNK_BYTES):
+        digest.update(chunk)
+    if digest.hexdigest() != expected_digest:
         raise ChecksumError(
-            f"SHA-256 mismatch of the file's data: recorded {expected_digest}, computed {actual_digest} "
+            f"SHA-256 mismatch of the file's data: recorded {expected_digest}, computed {digest.hexdigest()} "
             "(the file was altered or damaged, e.g. a flipped bit)"
         )
     return actual_length
