@@ -12,7 +12,7 @@ import torch
 from safeil.algos.config import ALGORITHMS
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.onpolicy import train
-from safeil.algos.runs import load_checkpoint, read_progress
+from safeil.algos.runs import CHECKPOINT_MAGIC, load_checkpoint, read_progress
 from safeil.envs.toy import ToyGoalVectorEnv
 
 TIMING_COLUMNS = {"time_rollout", "time_env", "time_reward", "time_advantages", "time_policy", "time_critic"}
@@ -80,7 +80,8 @@ def test_resume_rejects_a_different_config_and_existing_runs_are_not_overwritten
 
 def test_checkpoint_is_loaded_without_pickle_and_holds_all_state(tmp_path: Path, tiny_config):
     train(tiny_config(total_steps=400), tmp_path, ToyGoalVectorEnv(4), tensorboard=False)
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert (tmp_path / "checkpoint.pt").read_bytes().startswith(CHECKPOINT_MAGIC)
+    state = load_checkpoint(tmp_path / "checkpoint.pt")  # torch.load(weights_only=True) of the verified payload
     expected = {"policy", "reward_critic", "cost_critic", "normalizer", "multiplier", "policy_step", "rng", "epoch"}
     assert expected <= set(state)
     assert {"reward_critic_optimizer", "cost_critic_optimizer"} <= set(state)

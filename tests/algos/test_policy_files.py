@@ -11,6 +11,7 @@ from safeil.algos.config import make_config
 from safeil.algos.evaluation import load_policy
 from safeil.algos.onpolicy import train
 from safeil.algos.policy_files import export_policy, export_portable_policy, load_portable_policy
+from safeil.algos.runs import load_checkpoint
 from safeil.envs.toy import ToyGoalVectorEnv
 
 
@@ -30,4 +31,4 @@ def test_exported_policies_give_the_run_s_actions(tmp_path: Path) -> None:
     # The portable file holds plain arrays only.
     with np.load(portable_path, allow_pickle=False) as arrays:
         assert {"obs_mean", "weight0", "bias0", "activation"} <= set(arrays.files)
-    assert all(t.dtype == torch.float32 for t in torch.load(slim_path, weights_only=True)["policy"].values())
+    assert all(t.dtype == torch.float32 for t in load_checkpoint(slim_path)["policy"].values())

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
-from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_checkpoint, save_checkpoint
+from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_resume_checkpoint, save_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.rl.cpo import CPOConfig, CPOStep
 from safeil.rl.critic import update_critic
@@ -443,7 +443,7 @@ def train(
         saved = config_from_json(config_path.read_text())
         if config_to_dict(saved) != config_to_dict(config):
             raise ValueError(f"config differs from the run's {config_path}; resume with the saved config")
-        load_learner_state(learner, reward_source, load_checkpoint(checkpoint_path))
+        load_learner_state(learner, reward_source, load_resume_checkpoint(run_directory)[0])
     else:
         if checkpoint_path.exists():
             raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
@@ -468,7 +468,8 @@ def train(
             epochs_run += 1
             start = time.perf_counter()
             if learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
-                save_checkpoint(checkpoint_path, learner_state_dict(learner, reward_source, config.env_id))
+                state = learner_state_dict(learner, reward_source, config.env_id)
+                save_checkpoint(checkpoint_path, state, keep_previous=True)
             metrics["time_checkpoint"] = time.perf_counter() - start
             log.write(metrics)
             if on_epoch is not None:

@@ -6,15 +6,20 @@ Layout of a run directory::
     progress.csv      one row per epoch
     tensorboard/      the same scalars as TensorBoard events
     checkpoint.pt     latest full training state (torch.save of tensors and plain containers only;
-                      loaded with weights_only=True, so no pickled code is ever executed)
+                      loaded with weights_only=True, so no pickled code is ever executed), behind a
+                      header line with the SHA-256 of that payload, verified on every load
+    checkpoint.previous.pt  the checkpoint before it, which resume falls back to when the latest fails
+                      its check (a run killed while writing, a damaged file)
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -24,6 +29,8 @@ import torch
 CONFIG_FILE = "config.json"
 PROGRESS_FILE = "progress.csv"
 CHECKPOINT_FILE = "checkpoint.pt"
+PREVIOUS_CHECKPOINT_FILE = "checkpoint.previous.pt"
+CHECKPOINT_MAGIC = b"safeil-checkpoint\n"
 TENSORBOARD_DIRECTORY = "tensorboard"
 
 
@@ -54,19 +61,130 @@ def write_json_atomic(path: Path, value: Any) -> None:
     atomic_write_bytes(Path(path), lambda handle: handle.write(text.encode()))
 
 
-def save_checkpoint(path: Path, state: dict[str, Any]) -> None:
-    """Atomically ``torch.save`` a state made of tensors, numbers, strings, lists and dicts."""
-    atomic_write_bytes(path, lambda handle: torch.save(state, handle))
+class CheckpointError(ValueError):
+    """A checkpoint that fails its checks; the message is one line naming the file and the check."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        super().__init__(f"{path}: not a usable checkpoint: {problem}")
+        self.path = path
+        self.problem = problem
+
+
+def encode_checkpoint(state: dict[str, Any]) -> bytes:
+    """The file content of a checkpoint: ``CHECKPOINT_MAGIC``, a JSON line with the payload's length and
+    SHA-256, then the payload (``torch.save`` of ``state``)."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    payload = buffer.getvalue()
+    header = json.dumps({"bytes": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}, sort_keys=True)
+    return CHECKPOINT_MAGIC + header.encode() + b"\n" + payload
+
+
+def save_checkpoint(path: Path, state: dict[str, Any], keep_previous: bool = False) -> None:
+    """Atomically write a state made of tensors, numbers, strings, lists and dicts, with its checksum.
+
+    With ``keep_previous``, the checkpoint already at ``path`` is kept as ``PREVIOUS_CHECKPOINT_FILE``
+    next to it; killed between the two renames, a run still has that one to resume from.
+    """
+    content = encode_checkpoint(state)
+    path = Path(path)
+    if keep_previous and path.exists():
+        os.replace(path, path.with_name(PREVIOUS_CHECKPOINT_FILE))
+    atomic_write_bytes(path, lambda handle: handle.write(content))
+
+
+def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
+    """Verify and load a checkpoint's ``content`` (read from ``path``, named in errors)."""
+    if content.startswith(CHECKPOINT_MAGIC):
+        header_end = content.find(b"\n", len(CHECKPOINT_MAGIC))
+        try:
+            header = json.loads(content[len(CHECKPOINT_MAGIC) : header_end])
+            expected_bytes, expected_digest = int(header["bytes"]), str(header["sha256"])
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+            raise CheckpointError(path, "its header line is damaged") from None
+        payload = content[header_end + 1 :]
+        if len(payload) != expected_bytes:
+            raise CheckpointError(path, f"{len(payload)} payload bytes, the header says {expected_bytes} (truncated?)")
+        if hashlib.sha256(payload).hexdigest() != expected_digest:
+            raise CheckpointError(path, "SHA-256 mismatch of its payload (the file was altered or damaged)")
+    elif content.startswith(b"PK\x03\x04"):
+        payload = content  # a checkpoint written before checksums: a bare torch.save archive
+    elif not content:
+        raise CheckpointError(path, "the file is empty")
+    else:
+        raise CheckpointError(path, f"not a safeil checkpoint (it starts with {content[:16]!r})")
+    try:
+        state = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
+    except Exception as error:  # torch reports a damaged archive with several exception types
+        raise CheckpointError(path, f"torch cannot read it ({type(error).__name__})") from None
+    if not isinstance(state, dict) or "format" not in state:
+        raise CheckpointError(path, "it holds no safeil training state")
+    bad = _non_finite_tensor(state)
+    if bad is not None:
+        raise CheckpointError(path, f"non-finite values in {bad}")
+    return state
+
+
+def _non_finite_tensor(value: Any, where: str = "state") -> str | None:
+    """The location of the first floating tensor with NaN/inf in a nested state, or None."""
+    if isinstance(value, torch.Tensor):
+        if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+            return where
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            found = _non_finite_tensor(item, f"{where}/{key}")
+            if found is not None:
+                return found
+    elif isinstance(value, list | tuple):
+        for index, item in enumerate(value):
+            found = _non_finite_tensor(item, f"{where}/{index}")
+            if found is not None:
+                return found
+    return None
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
-    """Load a checkpoint with ``weights_only=True`` (tensors and plain containers only)."""
+    """Load a checkpoint with ``weights_only=True`` (tensors and plain containers only), verified.
+
+    Raises:
+        FileNotFoundError: when there is no file at ``path``.
+        CheckpointError: when it fails a check (header, length, SHA-256, torch's reader, non-finite weights).
+    """
+    path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    if not isinstance(state, dict) or "format" not in state:
-        raise ValueError(f"{path} is not a safeil checkpoint")
-    return state
+    return decode_checkpoint(path, path.read_bytes())
+
+
+def load_resume_checkpoint(run_directory: Path) -> tuple[dict[str, Any], Path]:
+    """The state to resume a run from: its latest checkpoint, or the previous one when the latest is
+    missing or fails its check (said on stderr).
+
+    Raises:
+        FileNotFoundError: when the run directory holds neither.
+        CheckpointError: when neither is good, naming each file and the check it failed.
+    """
+    run_directory = Path(run_directory)
+    problems = []
+    for name in (CHECKPOINT_FILE, PREVIOUS_CHECKPOINT_FILE):
+        candidate = run_directory / name
+        try:
+            state = load_checkpoint(candidate)
+        except FileNotFoundError:
+            problems.append(f"{name} is missing")
+            continue
+        except CheckpointError as error:
+            problems.append(f"{name}: {error.problem}")
+            continue
+        if name == PREVIOUS_CHECKPOINT_FILE:
+            print(
+                f"warning: {problems[0]}; resuming from {name} (epoch {int(state['epoch'])})",
+                file=sys.stderr,
+            )
+        return state, candidate
+    if all(problem.endswith("is missing") for problem in problems):
+        raise FileNotFoundError(f"no checkpoint in {run_directory} to resume from")
+    raise CheckpointError(run_directory, "no good checkpoint to resume from (" + "; ".join(problems) + ")")
 
 
 def resolve_checkpoint(path: Path) -> Path:

@@ -89,13 +89,12 @@ def _cost_limit(args: argparse.Namespace) -> float:
 
 def run_train(args: argparse.Namespace) -> int:
     from safeil.algos.onpolicy import train
-    from safeil.algos.runs import load_checkpoint
+    from safeil.algos.runs import load_resume_checkpoint
     from safeil.commands._progress import epoch_progress
 
     out: Path = args.out
     if args.resume:
-        if not (out / CHECKPOINT_FILE).is_file():
-            raise FileNotFoundError(f"--resume: no checkpoint in {out}")
+        completed = int(load_resume_checkpoint(out)[0]["epoch"])
         config = config_from_json((out / CONFIG_FILE).read_text())
     else:
         if (out / CHECKPOINT_FILE).exists():
@@ -112,7 +111,7 @@ def run_train(args: argparse.Namespace) -> int:
             hidden_sizes=args.hidden_sizes,
             torch_threads=args.torch_threads,
         )
-    completed = int(load_checkpoint(out / CHECKPOINT_FILE)["epoch"]) if args.resume else 0
+        completed = 0
     env = make_env(config.env_id, config.num_envs)
     try:
         with epoch_progress(

@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         make_imitation_config,
         train_imitation,
     )
-    from safeil.algos.runs import CHECKPOINT_FILE, load_checkpoint
+    from safeil.algos.runs import load_resume_checkpoint
     from safeil.commands._progress import epoch_progress
     from safeil.data.shipped import default_dataset
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
@@ -127,10 +127,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
     if args.resume:
-        if not (out / CHECKPOINT_FILE).is_file():
-            raise FileNotFoundError(f"--resume: no checkpoint in {out}")
+        completed = int(load_resume_checkpoint(out)[0]["epoch"])
         config = imitation_config_from_dict(json.loads((out / IMITATION_CONFIG_FILE).read_text()))
-        completed = int(load_checkpoint(out / CHECKPOINT_FILE)["epoch"])
     else:
         preset = dict(PRESETS[args.preset])
         for key in ("steps", "num_envs", "steps_per_epoch"):
