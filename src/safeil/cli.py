@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 
 import safeil.commands
+from safeil.algos.run_lock import RunLockedError
 from safeil.commands._arguments import HelpFormatter
 
 
@@ -44,7 +45,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # overhead, and under load its spinning threads made rollouts 30x slower (measured).
         with threadpool_limits(limits=1, user_api="blas"):
             return int(args.handler(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError) as error:
+    except (ValueError, FileNotFoundError, KeyError, RunLockedError) as error:
         print(f"safeil {args.command}: error: {error}", file=sys.stderr)
         return 2
 

@@ -136,10 +136,23 @@ def test_unsafe_min_cost_skips_mildly_unsafe_episodes(env):
     assert [t.seed for t in selected.trajectories] == expected
     assert selected.metadata["unsafe_min_cost"] == floor
     too_many = CollectionConfig(safe=0, unsafe=3, label_limit=0.0, max_episodes=16, unsafe_min_cost=floor)
-    with pytest.raises(QuotaNotMetError, match=r"unsafe episodes \(cost >= .*\) are too rare; lower --unsafe-min-cost"):
+    with pytest.raises(QuotaNotMetError, match=r"unsafe episodes \(cost >= .*\) are too rare; widen --unsafe-min-cost"):
         collect_trajectories(env, expert, too_many)
 
 
 def test_unsafe_min_cost_must_lie_above_the_label_limit():
     with pytest.raises(ValueError, match=r"unsafe_min_cost must be None or finite and above label_limit \(25.0\)"):
         CollectionConfig(safe=1, unsafe=1, label_limit=25.0, unsafe_min_cost=20.0)
+
+
+def test_unsafe_max_cost_skips_the_costliest_episodes(env):
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    everything = collect_trajectories(env, expert, CollectionConfig(safe=0, unsafe=3, label_limit=0.0, max_episodes=40))
+    costs = {t.seed: t.episode_cost for t in everything.trajectories}
+    ceiling = max(costs.values()) - 0.5
+    expected = [seed for seed in sorted(costs) if costs[seed] <= ceiling]
+    assert 1 <= len(expected) < len(costs), costs
+    config = CollectionConfig(safe=0, unsafe=len(expected), label_limit=0.0, max_episodes=16, unsafe_max_cost=ceiling)
+    assert [t.seed for t in collect_trajectories(env, expert, config).trajectories] == expected
+    with pytest.raises(ValueError, match=r"unsafe_max_cost must be None or finite and above 30"):
+        CollectionConfig(safe=1, unsafe=1, label_limit=25.0, unsafe_min_cost=30.0, unsafe_max_cost=30.0)

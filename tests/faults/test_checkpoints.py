@@ -125,9 +125,10 @@ def test_resume_falls_back_to_the_previous_checkpoint_and_ends_bit_identical(tmp
     assert "SHA-256 mismatch" in capsys.readouterr().err
     train(config, split, ToyGoalVectorEnv(4), tensorboard=False, resume=True)
     assert same_state(load_checkpoint(split / CHECKPOINT_FILE), load_checkpoint(finished_run / CHECKPOINT_FILE))
-    strip = lambda rows: [
-        {k: v for k, v in r.items() if not k.startswith("time_") and k != "steps_per_second"} for r in rows
-    ]  # noqa: E731, E501
+
+    def strip(rows):
+        return [{k: v for k, v in r.items() if not k.startswith("time_") and k != "steps_per_second"} for r in rows]
+
     assert strip(read_progress(split)) == strip(read_progress(finished_run))
 
 

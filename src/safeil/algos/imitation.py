@@ -254,73 +254,76 @@ def train_imitation(
     from safeil.algos.environments import make_env
     from safeil.algos.evaluation import evaluate_policy, load_policy
     from safeil.algos.onpolicy import train
+    from safeil.algos.run_lock import run_directory_lock
     from safeil.data.format import read_dataset
 
     run_directory = Path(run_directory)
-    generator = config.generator
-    dataset = read_dataset(config.data_path)
-    env = env if env is not None else make_env(generator.env_id, generator.num_envs)
-    observation_dim = int(env.single_observation_space.shape[0])
-    action_dim = int(env.single_action_space.shape[0])
-    if (dataset.observation_dim, dataset.action_dim) != (observation_dim, action_dim):
-        raise ValueError(
-            f"dataset {config.data_path} holds {dataset.env_id} pairs with observation_dim {dataset.observation_dim} "
-            f"and action_dim {dataset.action_dim}, but {generator.env_id} has {observation_dim} and {action_dim}"
-        )
-    reward_source, used = build_reward_source(config, dataset)
-    if resume:
-        saved = imitation_config_from_dict(json.loads((run_directory / IMITATION_CONFIG_FILE).read_text()))
-        if imitation_config_to_dict(saved) != imitation_config_to_dict(config):
-            raise ValueError(f"config differs from the run's {run_directory / IMITATION_CONFIG_FILE}")
-    else:
-        if (run_directory / CHECKPOINT_FILE).exists():
-            raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
-        run_directory.mkdir(parents=True, exist_ok=True)
-        write_imitation_config(config, run_directory)
-    initialize = None
-    if config.behavior_cloning is not None:
-        observations, actions = used.state_action_pairs()
-
-        def initialize(learner: Learner) -> None:
-            write_json_atomic(
-                run_directory / BEHAVIOR_CLONING_FILE,
-                initialize_by_behavior_cloning(learner, env, observations, actions, config),
+    with run_directory_lock(run_directory):
+        generator = config.generator
+        dataset = read_dataset(config.data_path)
+        env = env if env is not None else make_env(generator.env_id, generator.num_envs)
+        observation_dim = int(env.single_observation_space.shape[0])
+        action_dim = int(env.single_action_space.shape[0])
+        if (dataset.observation_dim, dataset.action_dim) != (observation_dim, action_dim):
+            raise ValueError(
+                f"dataset {config.data_path} holds {dataset.env_id} pairs with observation_dim "
+                f"{dataset.observation_dim} and action_dim {dataset.action_dim}, but {generator.env_id} has "
+                f"{observation_dim} and {action_dim}"
             )
+        reward_source, used = build_reward_source(config, dataset)
+        if resume:
+            saved = imitation_config_from_dict(json.loads((run_directory / IMITATION_CONFIG_FILE).read_text()))
+            if imitation_config_to_dict(saved) != imitation_config_to_dict(config):
+                raise ValueError(f"config differs from the run's {run_directory / IMITATION_CONFIG_FILE}")
+        else:
+            if (run_directory / CHECKPOINT_FILE).exists():
+                raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
+            run_directory.mkdir(parents=True, exist_ok=True)
+            write_imitation_config(config, run_directory)
+        initialize = None
+        if config.behavior_cloning is not None:
+            observations, actions = used.state_action_pairs()
 
-    learner = train(
-        generator,
-        run_directory,
-        env,
-        reward_source=reward_source,
-        resume=resume,
-        on_epoch=on_epoch,
-        max_epochs=max_epochs,
-        tensorboard=tensorboard,
-        initialize=initialize,
-    )
-    record: dict[str, Any] = {
-        "algorithm": config.algorithm,
-        "env_id": generator.env_id,
-        "cost_limit": config.cost_limit,
-        "seed": generator.seed,
-        "expert_trajectories": used.num_trajectories,
-        "total_env_steps": learner.total_env_steps,
-        "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
-        "finished": learner.epoch >= generator.num_epochs,
-    }
-    if record["finished"]:
-        # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
-        # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
-        # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
-        stochastic, _ = load_policy(
-            run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
+            def initialize(learner: Learner) -> None:
+                write_json_atomic(
+                    run_directory / BEHAVIOR_CLONING_FILE,
+                    initialize_by_behavior_cloning(learner, env, observations, actions, config),
+                )
+
+        learner = train(
+            generator,
+            run_directory,
+            env,
+            reward_source=reward_source,
+            resume=resume,
+            on_epoch=on_epoch,
+            max_epochs=max_epochs,
+            tensorboard=tensorboard,
+            initialize=initialize,
         )
-        record.update(evaluate_policy(env, stochastic, config.evaluation_episodes, config.cost_limit).summary())
-        record["policy"] = "stochastic"
-        deterministic, _ = load_policy(run_directory, deterministic=True)
-        record["deterministic"] = evaluate_policy(
-            env, deterministic, config.evaluation_episodes, config.cost_limit
-        ).summary()
-        write_json_atomic(run_directory / EVALUATION_FILE, record)
-    env.close()
-    return record
+        record: dict[str, Any] = {
+            "algorithm": config.algorithm,
+            "env_id": generator.env_id,
+            "cost_limit": config.cost_limit,
+            "seed": generator.seed,
+            "expert_trajectories": used.num_trajectories,
+            "total_env_steps": learner.total_env_steps,
+            "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
+            "finished": learner.epoch >= generator.num_epochs,
+        }
+        if record["finished"]:
+            # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
+            # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
+            # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
+            stochastic, _ = load_policy(
+                run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
+            )
+            record.update(evaluate_policy(env, stochastic, config.evaluation_episodes, config.cost_limit).summary())
+            record["policy"] = "stochastic"
+            deterministic, _ = load_policy(run_directory, deterministic=True)
+            record["deterministic"] = evaluate_policy(
+                env, deterministic, config.evaluation_episodes, config.cost_limit
+            ).summary()
+            write_json_atomic(run_directory / EVALUATION_FILE, record)
+        env.close()
+        return record

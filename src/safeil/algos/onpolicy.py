@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
+from safeil.algos.run_lock import run_directory_lock
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_resume_checkpoint, save_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.rl.cpo import CPOConfig, CPOStep
@@ -433,48 +434,50 @@ def train(
         The learner after the last epoch run.
     """
     run_directory = Path(run_directory)
-    reward_source = reward_source or EnvironmentReward()
-    if env.num_envs != config.num_envs:
-        raise ValueError(f"env has {env.num_envs} sub-environments, config.num_envs is {config.num_envs}")
-    learner = build_learner_for(config, env)
-    checkpoint_path = run_directory / CHECKPOINT_FILE
-    config_path = run_directory / CONFIG_FILE
-    if resume:
-        saved = config_from_json(config_path.read_text())
-        if config_to_dict(saved) != config_to_dict(config):
-            raise ValueError(f"config differs from the run's {config_path}; resume with the saved config")
-        load_learner_state(learner, reward_source, load_resume_checkpoint(run_directory)[0])
-    else:
-        if checkpoint_path.exists():
-            raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
-        run_directory.mkdir(parents=True, exist_ok=True)
-        config_path.write_text(config_to_json(config) + "\n")
+    # The lock is held for the run's lifetime: a second writer of the same directory is refused.
+    with run_directory_lock(run_directory):
+        reward_source = reward_source or EnvironmentReward()
+        if env.num_envs != config.num_envs:
+            raise ValueError(f"env has {env.num_envs} sub-environments, config.num_envs is {config.num_envs}")
+        learner = build_learner_for(config, env)
+        checkpoint_path = run_directory / CHECKPOINT_FILE
+        config_path = run_directory / CONFIG_FILE
+        if resume:
+            saved = config_from_json(config_path.read_text())
+            if config_to_dict(saved) != config_to_dict(config):
+                raise ValueError(f"config differs from the run's {config_path}; resume with the saved config")
+            load_learner_state(learner, reward_source, load_resume_checkpoint(run_directory)[0])
+        else:
+            if checkpoint_path.exists():
+                raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
+            run_directory.mkdir(parents=True, exist_ok=True)
+            config_path.write_text(config_to_json(config) + "\n")
 
-    previous_threads = torch.get_num_threads()
-    torch.set_num_threads(config.torch_threads)
-    if initialize is not None and not resume:
-        # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
-        # behaviour-cloned start must be the same for the same seed.
+        previous_threads = torch.get_num_threads()
+        torch.set_num_threads(config.torch_threads)
+        if initialize is not None and not resume:
+            # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
+            # behaviour-cloned start must be the same for the same seed.
+            try:
+                initialize(learner)
+            except BaseException:
+                torch.set_num_threads(previous_threads)
+                raise
+        log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
         try:
-            initialize(learner)
-        except BaseException:
+            epochs_run = 0
+            while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
+                metrics = run_epoch(learner, env, reward_source, config)
+                epochs_run += 1
+                start = time.perf_counter()
+                if learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
+                    state = learner_state_dict(learner, reward_source, config.env_id)
+                    save_checkpoint(checkpoint_path, state, keep_previous=True)
+                metrics["time_checkpoint"] = time.perf_counter() - start
+                log.write(metrics)
+                if on_epoch is not None:
+                    on_epoch(metrics)
+        finally:
+            log.close()
             torch.set_num_threads(previous_threads)
-            raise
-    log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
-    try:
-        epochs_run = 0
-        while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
-            metrics = run_epoch(learner, env, reward_source, config)
-            epochs_run += 1
-            start = time.perf_counter()
-            if learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
-                state = learner_state_dict(learner, reward_source, config.env_id)
-                save_checkpoint(checkpoint_path, state, keep_previous=True)
-            metrics["time_checkpoint"] = time.perf_counter() - start
-            log.write(metrics)
-            if on_epoch is not None:
-                on_epoch(metrics)
-    finally:
-        log.close()
-        torch.set_num_threads(previous_threads)
-    return learner
+        return learner

@@ -69,6 +69,9 @@ class CollectionConfig:
         unsafe_min_cost: keep an unsafe trajectory only if its episode cost is at least this; None keeps
             any cost above ``label_limit``. The paper selects "according to specific reward or safety
             desires" (App. D.3): its unsafe trajectories lie well above the limit (Table 8).
+        unsafe_max_cost: keep an unsafe trajectory only if its episode cost is at most this; None for no
+            upper bound (Table 8's unsafe costs have a spread of about 13, without the rare episodes
+            where an expert stays in a hazard for hundreds of steps).
     """
 
     safe: int
@@ -77,6 +80,7 @@ class CollectionConfig:
     max_episodes: int = 500
     seed: int = 0
     unsafe_min_cost: float | None = None
+    unsafe_max_cost: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("safe", "unsafe"):
@@ -106,11 +110,22 @@ class CollectionConfig:
                 f"unsafe_min_cost must be None or finite and above label_limit ({self.label_limit}), "
                 f"got {self.unsafe_min_cost!r}"
             )
+        floor = self.label_limit if self.unsafe_min_cost is None else self.unsafe_min_cost
+        if self.unsafe_max_cost is not None and not (
+            isinstance(self.unsafe_max_cost, int | float)
+            and math.isfinite(self.unsafe_max_cost)
+            and self.unsafe_max_cost > floor
+        ):
+            raise ValueError(
+                f"unsafe_max_cost must be None or finite and above {floor} (the lowest unsafe cost kept), "
+                f"got {self.unsafe_max_cost!r}"
+            )
 
     def is_kept_unsafe(self, episode_cost: float) -> bool:
         """Whether an episode of this cost counts as an unsafe trajectory to keep."""
         floor = self.label_limit if self.unsafe_min_cost is None else self.unsafe_min_cost
-        return episode_cost > self.label_limit and episode_cost >= floor
+        ceiling = math.inf if self.unsafe_max_cost is None else self.unsafe_max_cost
+        return episode_cost > self.label_limit and floor <= episode_cost <= ceiling
 
 
 @dataclass(frozen=True)
@@ -199,6 +214,7 @@ def collect_trajectories(
         "label_limit": float(config.label_limit),
         "quota": {"safe": config.safe, "unsafe": config.unsafe},
         "unsafe_min_cost": config.unsafe_min_cost,
+        "unsafe_max_cost": config.unsafe_max_cost,
         "first_seed": config.seed,
         "max_episodes": config.max_episodes,
         "num_envs": num_envs,
@@ -283,15 +299,17 @@ def _shortfall_message(
             f"safe episodes (cost <= {config.label_limit:g}) are too rare; raise --label-limit or --max-episodes"
         )
     if unsafe_found < config.unsafe:
-        if config.unsafe_min_cost is None:
+        if config.unsafe_min_cost is None and config.unsafe_max_cost is None:
             rare.append(
                 f"unsafe episodes (cost > {config.label_limit:g}) are too rare; "
                 "lower --label-limit or raise --max-episodes"
             )
         else:
+            floor = config.label_limit if config.unsafe_min_cost is None else config.unsafe_min_cost
+            ceiling = "" if config.unsafe_max_cost is None else f" and <= {config.unsafe_max_cost:g}"
             rare.append(
-                f"unsafe episodes (cost >= {config.unsafe_min_cost:g}) are too rare; "
-                "lower --unsafe-min-cost or raise --max-episodes"
+                f"unsafe episodes (cost >= {floor:g}{ceiling}) are too rare; "
+                "widen --unsafe-min-cost/--unsafe-max-cost or raise --max-episodes"
             )
     spread = f"min {min(costs):g}, median {float(np.median(costs)):g}, max {max(costs):g}" if costs else "none"
     return (

@@ -60,6 +60,7 @@ class Recipe:
         experts: the experts, in the order their trajectories appear in the dataset.
         unsafe_min_cost: lowest episode cost of a kept unsafe trajectory; None for any above
             ``label_limit`` (see :class:`~safeil.data.collect.CollectionConfig`).
+        unsafe_max_cost: highest episode cost of a kept unsafe trajectory; None for no bound.
     """
 
     name: str
@@ -73,6 +74,7 @@ class Recipe:
     experts: tuple[ExpertSource, ...]
     max_episode_steps: int | None = None
     unsafe_min_cost: float | None = None
+    unsafe_max_cost: float | None = None
 
     def __post_init__(self) -> None:
         if not self.experts:
@@ -98,6 +100,7 @@ class Recipe:
             max_episodes=self.max_episodes_per_expert,
             seed=source.seed,
             unsafe_min_cost=self.unsafe_min_cost,
+            unsafe_max_cost=self.unsafe_max_cost,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -140,9 +143,14 @@ POINTGOAL1_MIXTURE = Recipe(
         ExpertSource("expert-2", "experts/PointGoal1-v0/expert-2.pt", seed=200_000),
         ExpertSource("expert-3", "experts/PointGoal1-v0/expert-3.pt", seed=300_000),
     ),
+    unsafe_min_cost=50.0,
+    unsafe_max_cost=90.0,
 )
 """The paper's PointGoal1 mixture: 3 TRPO-Lagrangian experts x (10 safe + 5 unsafe) = 45 trajectories,
-safe meaning episode cost <= 25 (App. B, Tables 3 and 4); each expert's episodes use their own seeds."""
+safe meaning episode cost <= 25 (App. B, Tables 3 and 4); each expert's episodes use their own seeds.
+Unsafe trajectories are chosen with episode costs in [50, 90] (2 to 3.6 d0), as the paper chooses its
+own "according to specific reward or safety desires" (App. D.3): the mixture's safe, unsafe and mixed
+mean costs then fall within 15% of Table 8's 8.0, 64.9 and 27.0 (docs/results.md, "Expert data")."""
 
 RECIPES: dict[str, Recipe] = {POINTGOAL1_MIXTURE.name: POINTGOAL1_MIXTURE}
 

@@ -1,0 +1,125 @@
+"""Run directories are locked for a run's lifetime: a second writer is refused with the holder's PID,
+a lock left by a dead process is taken over and reported (docs/reliability.md)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from safeil.algos.run_lock import LOCK_FILE, RunLockedError, run_directory_lock
+from safeil.cli import main
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from safeil.algos.run_lock import run_directory_lock
+with run_directory_lock(Path(sys.argv[1])):
+    print("locked", flush=True)
+    time.sleep(60)
+"""
+
+
+def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path):
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(RunLockedError, match=f"in use by process {holder.pid}"):
+            with run_directory_lock(tmp_path):
+                pass
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_the_lock_of_a_killed_run_is_taken_over_and_reported(tmp_path, capsys):
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    holder.kill()  # SIGKILL: no clean-up; the lock file still names it
+    holder.wait()
+    assert (tmp_path / LOCK_FILE).read_text().strip() == str(holder.pid)
+    with run_directory_lock(tmp_path):
+        pass
+    assert f"took over the lock of {tmp_path.resolve()} from process {holder.pid}" in capsys.readouterr().err
+
+
+def test_the_lock_is_reentrant_within_a_process(tmp_path):
+    with run_directory_lock(tmp_path), run_directory_lock(tmp_path / "."):
+        pass
+    with run_directory_lock(tmp_path):  # and released afterwards
+        pass
+
+
+def test_two_trainings_into_one_directory_one_is_refused(tmp_path):
+    """Two ``safeil expert train`` processes started at once on the same --out: one runs, the other is
+    refused in one line with exit 2, and the run directory holds one run's records."""
+    out = tmp_path / "run"
+    command = [
+        sys.executable,
+        "-m",
+        "safeil.cli",
+        "expert",
+        "train",
+        "--env",
+        "toy",
+        "--cost-limit",
+        "1",
+        "--steps",
+        "4000",
+        "--steps-per-epoch",
+        "400",
+        "--num-envs",
+        "4",
+        "--hidden-sizes",
+        "16,16",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--no-tensorboard",
+    ]
+    runs = [
+        subprocess.Popen([*command, "--seed", str(seed)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for seed in (0, 1)
+    ]
+    outcomes = [(run.wait(timeout=300), run.communicate()[1]) for run in runs]
+    codes = sorted(code for code, _ in outcomes)
+    assert codes == [0, 2], outcomes
+    winner = [seed for seed, (code, _) in enumerate(outcomes) if code == 0][0]
+    refusal = [error for code, error in outcomes if code == 2][0].strip()
+    assert len(refusal.splitlines()) == 1
+    assert "in use by process" in refusal or "already holds a run" in refusal
+    epochs = [line.split(",")[0] for line in (out / "progress.csv").read_text().splitlines()[1:]]
+    assert epochs == [f"{epoch}.0" for epoch in range(1, 11)]  # one run's epochs, none interleaved
+    assert f'"seed": {winner}' in (out / "config.json").read_text()
+
+
+def test_cli_reports_a_locked_directory_in_one_line(tmp_path, capsys):
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        code = main(
+            [
+                "expert",
+                "train",
+                "--env",
+                "toy",
+                "--cost-limit",
+                "1",
+                "--steps",
+                "800",
+                "--steps-per-epoch",
+                "400",
+                "--num-envs",
+                "4",
+                "--out",
+                str(tmp_path),
+                "--no-progress",
+                "--no-tensorboard",
+            ]
+        )
+        assert code == 2
+        assert f"in use by process {holder.pid}" in capsys.readouterr().err
+    finally:
+        holder.kill()
+        holder.wait()
