@@ -10,6 +10,7 @@ import sys
 from collections.abc import Sequence
 
 import safeil.commands
+from safeil.algos.interrupts import RunInterrupted
 from safeil.algos.run_lock import RunLockedError
 from safeil.commands._arguments import HelpFormatter
 
@@ -48,6 +49,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, KeyError, RunLockedError) as error:
         print(f"safeil {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except RunInterrupted as interrupted:
+        print(f"safeil {args.command}: {interrupted}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

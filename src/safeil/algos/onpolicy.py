@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
+from safeil.algos.interrupts import RunInterrupted, deferred_interrupts
 from safeil.algos.run_lock import run_directory_lock
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_resume_checkpoint, save_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
@@ -466,17 +467,21 @@ def train(
         log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
         try:
             epochs_run = 0
-            while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
-                metrics = run_epoch(learner, env, reward_source, config)
-                epochs_run += 1
-                start = time.perf_counter()
-                if learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
-                    state = learner_state_dict(learner, reward_source, config.env_id)
-                    save_checkpoint(checkpoint_path, state, keep_previous=True)
-                metrics["time_checkpoint"] = time.perf_counter() - start
-                log.write(metrics)
-                if on_epoch is not None:
-                    on_epoch(metrics)
+            with deferred_interrupts() as interrupt:
+                while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
+                    metrics = run_epoch(learner, env, reward_source, config)
+                    epochs_run += 1
+                    start = time.perf_counter()
+                    stopping = interrupt.signal_name is not None
+                    if stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
+                        state = learner_state_dict(learner, reward_source, config.env_id)
+                        save_checkpoint(checkpoint_path, state, keep_previous=True)
+                    metrics["time_checkpoint"] = time.perf_counter() - start
+                    log.write(metrics)
+                    if on_epoch is not None:
+                        on_epoch(metrics)
+                    if stopping:
+                        raise RunInterrupted(str(interrupt.signal_name), learner.epoch, str(run_directory))
         finally:
             log.close()
             torch.set_num_threads(previous_threads)

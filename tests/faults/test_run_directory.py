@@ -1,5 +1,6 @@
-"""Run directories are locked for a run's lifetime: a second writer is refused with the holder's PID,
-a lock left by a dead process is taken over and reported (docs/reliability.md)."""
+"""Run directories: locked for a run's lifetime (a second writer is refused with the holder's PID, a
+lock left by a dead process is taken over and reported), and stopped cleanly by SIGINT at the next
+epoch's checkpoint (docs/reliability.md)."""
 
 from __future__ import annotations
 
@@ -123,3 +124,38 @@ def test_cli_reports_a_locked_directory_in_one_line(tmp_path, capsys):
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_sigint_checkpoints_and_exits_130_then_resume_finishes_bit_identical(tmp_path):
+    """Ctrl-C (SIGINT) mid-run: a checkpoint at the end of that epoch, one line, exit code 130; resuming
+    then ends with the same progress rows as a run never interrupted."""
+    import signal
+    import time
+
+    def command(out, *extra):
+        return [sys.executable, "-m", "safeil.cli", "expert", "train", "--env", "toy", "--cost-limit", "1",
+                "--steps", "4000", "--steps-per-epoch", "400", "--num-envs", "4", "--hidden-sizes", "16,16",
+                "--out", str(out), "--no-progress", "--no-tensorboard", *extra]  # fmt: skip
+
+    whole = subprocess.run(command(tmp_path / "whole"), capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    out = tmp_path / "split"
+    run = subprocess.Popen(command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "checkpoint.pt").exists():
+        assert time.monotonic() < deadline and run.poll() is None, "no first checkpoint"
+        time.sleep(0.05)
+    run.send_signal(signal.SIGINT)
+    _, error = run.communicate(timeout=120)
+    assert run.returncode == 130, error
+    assert "stopped by SIGINT after epoch" in error and "--resume" in error and len(error.strip().splitlines()) == 1
+    resumed = subprocess.run(command(out, "--resume"), capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+
+    def rows(directory):
+        lines = (directory / "progress.csv").read_text().splitlines()
+        header = lines[0].split(",")
+        keep = [i for i, name in enumerate(header) if not name.startswith("time_") and name != "steps_per_second"]
+        return [[line.split(",")[i] for i in keep] for line in lines[1:]]
+
+    assert rows(out) == rows(tmp_path / "whole")
