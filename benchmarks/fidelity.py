@@ -374,6 +374,45 @@ def recorded_samples(task: str, samples: list[dict[str, Any]], fired: int = 12, 
     ]
 
 
+def run_cost_check(
+    tasks: list[str], python: str, policy: str | None, seeds: tuple[int, ...], every: int, write: bool
+) -> int:
+    """The cost-semantics check on ``tasks``; with ``write``, their rows replace those of the same tasks in
+    benchmarks/results/fidelity/cost_semantics.json and their samples in the test data."""
+    rows = []
+    for task in tasks:
+        robot = parse_task_id(f"{task}-v0")[0]
+        default = f"scripted-goal:{robot}:{goal_lidar_start(task)}" if robot != "Doggo" else "open-loop-1"
+        rows.append(cost_semantics(task, python, policy or default, seeds, every))
+        rows[-1]["seeds"] = list(seeds)
+        for mode in ("evaluated", "stepped"):
+            terms = rows[-1][mode]["terms"]
+            summary = ", ".join(
+                f"{k} {v['differ']}/{v['samples']} differ ({v['fired']} fired)" for k, v in terms.items()
+            )
+            print(f"{task} {rows[-1]['policy']} {mode}: {summary}", flush=True)
+    if not write:
+        return 0
+    record_path = REPOSITORY / "benchmarks" / "results" / "fidelity" / "cost_semantics.json"
+    data_path = REPOSITORY / "benchmarks" / "reference_data" / "cost_states.json.gz"
+    record_path.parent.mkdir(parents=True, exist_ok=True)
+    old_rows = json.loads(record_path.read_text())["rows"] if record_path.exists() else []
+    old_samples = []
+    if data_path.exists():
+        with gzip.open(data_path, "rt") as handle:
+            old_samples = json.load(handle)["samples"]
+    samples = [sample for sample in old_samples if sample["task"] not in tasks]
+    samples += [sample for row in rows for sample in row.pop("record")]
+    merged = [row for row in old_rows if row["task"] not in tasks] + rows
+    order = {task: index for index, task in enumerate(ALL_TASKS)}
+    merged.sort(key=lambda row: order[row["task"]])
+    samples.sort(key=lambda sample: order[sample["task"]])
+    with gzip.open(data_path, "wt") as handle:
+        json.dump({"every": every, "samples": samples}, handle)
+    record_path.write_text(json.dumps({"every": every, "rows": merged}, indent=1))
+    return 0
+
+
 def _cost_dict(result_terms: dict, valid: dict, costs: np.ndarray) -> dict[str, float]:
     ours = {name: float(term[0]) for name, term in result_terms.items() if valid[name][0]}
     ours["cost_sum"] = float(costs[0])
@@ -502,6 +541,9 @@ def main() -> int:
         help="only the cost-semantics check: safeil stepped from the reference's sampled states and actions",
     )
     parser.add_argument("--every", type=int, default=10, help="--costs: steps between sampled states")
+    parser.add_argument(
+        "--policy", default=None, help="--costs: policy spec (default: the goal-seeker, open-loop-1 on Doggo)"
+    )
     args = parser.parse_args()
     unknown = sorted(set(args.tasks) - set(ALL_TASKS))
     if unknown:
@@ -510,27 +552,7 @@ def main() -> int:
     seeds = tuple(range(args.first_seed, args.first_seed + episodes))
     started = time.perf_counter()
     if args.costs:
-        rows = []
-        for task in args.tasks:
-            robot = parse_task_id(f"{task}-v0")[0]
-            policy = f"scripted-goal:{robot}:{goal_lidar_start(task)}" if robot != "Doggo" else "open-loop-1"
-            rows.append(cost_semantics(task, args.reference_python, policy, seeds, args.every))
-            for mode in ("evaluated", "stepped"):
-                terms = rows[-1][mode]["terms"]
-                summary = ", ".join(
-                    f"{k} {v['differ']}/{v['samples']} differ ({v['fired']} fired)" for k, v in terms.items()
-                )
-                print(f"{task} {rows[-1]['policy']} {mode}: {summary}", flush=True)
-        if args.write:
-            records = REPOSITORY / "benchmarks" / "results" / "fidelity"
-            records.mkdir(parents=True, exist_ok=True)
-            records_written = [sample for row in rows for sample in row.pop("record")]
-            with gzip.open(REPOSITORY / "benchmarks" / "reference_data" / "cost_states.json.gz", "wt") as handle:
-                json.dump({"seeds": list(seeds), "every": args.every, "samples": records_written}, handle)
-            (records / "cost_semantics.json").write_text(
-                json.dumps({"seeds": list(seeds), "every": args.every, "rows": rows}, indent=1)
-            )
-        return 0
+        return run_cost_check(args.tasks, args.reference_python, args.policy, seeds, args.every, args.write)
     if args.versions:
         with tempfile.TemporaryDirectory(prefix="safeil-fidelity-") as scratch_name:
             rows = [
