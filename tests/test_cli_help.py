@@ -45,3 +45,28 @@ def test_no_command_help_prints_a_none_default():
         if isinstance(action, argparse._SubParsersAction):
             for name, subparser in action.choices.items():
                 assert "(default: None)" not in subparser.format_help(), name
+
+
+def test_envs_json_lists_every_task_with_its_sizes(capsys):
+    from safeil.cli import main
+
+    assert main(["envs", "--json"]) == 0
+    import json
+
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 27
+    point_goal1 = next(row for row in rows if row["id"] == "PointGoal1-v0")
+    # docs: PointGoal1 is [0:12] sensors, then goal, hazards and vases lidar (16 bins each).
+    assert point_goal1["observation_size"] == 60 and point_goal1["action_size"] == 2
+    assert point_goal1["lidar_blocks"] == ["goal", "hazards", "vases"] and point_goal1["cost_terms"] == ["cost_hazards"]
+
+
+def test_envs_table_is_whole_when_piped():
+    import subprocess
+    import sys
+
+    text = subprocess.run(
+        [sys.executable, "-m", "safeil.cli", "envs"], capture_output=True, text=True, check=True
+    ).stdout
+    assert "cost_vases_contact, cost_vases_velocity" in text  # the widest cell, not cut to "…"
+    assert "…" not in text

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 
 from rich.console import Console
 from rich.table import Table
@@ -15,6 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="List the Safety Gym navigation tasks registered with Gymnasium as safeil/<id>.",
     )
     parser.add_argument("--robot", choices=["Point", "Car", "Doggo"], help="only this robot's tasks")
+    parser.add_argument("--json", action="store_true", help="print the tasks as a JSON list, for scripts")
     parser.set_defaults(handler=run)
 
 
@@ -23,22 +26,37 @@ def run(args: argparse.Namespace) -> int:
     from safeil.envs.robots import ROBOTS
     from safeil.envs.tasks import task_spec
 
-    table = Table(title="safeil Safety Gym tasks (gymnasium.make('safeil/<id>'))")
-    for column in ("id", "obs", "act", "timestep", "lidar blocks", "cost terms"):
-        table.add_column(column)
+    rows = []
     for env_id in task_ids():
         robot, task, level = parse_task_id(env_id)
         if args.robot and robot != args.robot:
             continue
         spec, robot_spec = task_spec(task, level), ROBOTS[robot]
-        observation_size = robot_spec.observation_size + 16 * len(spec.lidar_blocks)
-        table.add_row(
-            env_id,
-            str(observation_size),
-            str(robot_spec.action_size),
-            f"{robot_spec.timestep * robot_spec.substeps:g} s",
-            ", ".join(spec.lidar_blocks),
-            ", ".join(spec.cost_terms) or "-",
+        rows.append(
+            {
+                "id": env_id,
+                "observation_size": robot_spec.observation_size + 16 * len(spec.lidar_blocks),
+                "action_size": robot_spec.action_size,
+                "step_seconds": robot_spec.timestep * robot_spec.substeps,
+                "lidar_blocks": list(spec.lidar_blocks),
+                "cost_terms": list(spec.cost_terms),
+            }
         )
-    Console().print(table)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    table = Table(title="safeil Safety Gym tasks (gymnasium.make('safeil/<id>'))")
+    for column in ("id", "obs", "act", "timestep", "lidar blocks", "cost terms"):
+        table.add_column(column)
+    for row in rows:
+        table.add_row(
+            row["id"],
+            str(row["observation_size"]),
+            str(row["action_size"]),
+            f"{row['step_seconds']:g} s",
+            ", ".join(row["lidar_blocks"]),
+            ", ".join(row["cost_terms"]) or "-",
+        )
+    # A pipe has no terminal width: give the table the width it needs rather than truncating columns.
+    Console(width=None if sys.stdout.isatty() else 200).print(table)
     return 0
