@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Safe imitation learning with a prescribed safety constraint (LGAIL).",
         formatter_class=HelpFormatter,
     )
+    parser.add_argument("--debug", action="store_true", help="show the traceback of a failure (also: SAFEIL_DEBUG=1)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in command_modules():
@@ -41,6 +43,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.debug or os.environ.get("SAFEIL_DEBUG") == "1":
+        with threadpool_limits(limits=1, user_api="blas"):
+            return int(args.handler(args) or 0)
     try:
         # Our matrices are small (batches of tens of observations): multi-threaded BLAS only adds
         # overhead, and under load its spinning threads made rollouts 30x slower (measured).
@@ -48,6 +53,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.handler(args) or 0)
     except (ValueError, FileNotFoundError, KeyError, RunLockedError) as error:
         print(f"safeil {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"safeil {args.command}: error: out of memory; choose smaller sizes", file=sys.stderr)
+        return 2
+    except OSError as error:
+        # Disk full, permission denied, a path that is a file where a directory is needed, ...
+        where = f" ({error.filename})" if error.filename else ""
+        print(f"safeil {args.command}: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
     except RunInterrupted as interrupted:
         print(f"safeil {args.command}: {interrupted}", file=sys.stderr)

@@ -40,6 +40,15 @@ def test_train_prints_the_final_metrics_of_both_policies_and_resume_reevaluates(
     assert json.loads((out / "evaluation.json").read_text()) == record
     assert len((out / "progress.csv").read_text().splitlines()) == 3  # no epoch added
 
+    # Other options with --resume are refused, each named; --steps extends the run by whole epochs.
+    capsys.readouterr()
+    resume = ["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]
+    assert main([*resume, "--algo", "gail", "--cost-limit", "3", "--seed", "1"]) == 2
+    error = capsys.readouterr().err
+    assert "--algo gail (recorded: lgail); --cost-limit 3.0 (recorded: 2.0); --seed 1 (recorded: 0)" in error
+    assert main([*resume, "--data", str(data), "--steps", "1200"]) == 0, capsys.readouterr().err
+    assert [line.split(",")[0] for line in (out / "progress.csv").read_text().splitlines()[1:]] == ["1.0", "2.0", "3.0"]
+
 
 def test_train_errors_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")

@@ -36,6 +36,12 @@ EXPERT_COST_LIMITS: dict[str, float] = {
 }
 
 
+# numpy's legacy seeding, which every environment's layout stream uses, takes 32-bit seeds.
+MAX_SEED = 2**32 - 1
+# A trillion steps: far beyond any run (the paper's longest is 1e7), and a guard against 1e40 typed for 1e4.
+MAX_TOTAL_STEPS = 10**12
+
+
 def _positive_int(name: str, value: int) -> None:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -124,11 +130,19 @@ class OnPolicyConfig:
             raise ValueError(f"cost_margin must be a fraction in [0, 1), got {self.cost_margin!r}")
         for name in ("total_steps", "steps_per_epoch", "num_envs", "critic_iterations"):
             _positive_int(name, getattr(self, name))
+        if self.total_steps > MAX_TOTAL_STEPS:
+            raise ValueError(f"total_steps must be at most {MAX_TOTAL_STEPS:.0e}, got {self.total_steps:.3g}")
         _positive_int("critic_minibatch_size", self.critic_minibatch_size)
         _positive_int("torch_threads", self.torch_threads)
         _positive_int("checkpoint_every", self.checkpoint_every)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
+        if self.total_steps % self.steps_per_epoch:
+            epochs = max(self.total_steps // self.steps_per_epoch, 1)
+            raise ValueError(
+                f"total_steps ({self.total_steps}) must be a whole number of epochs of {self.steps_per_epoch} "
+                f"steps, e.g. {epochs * self.steps_per_epoch} or {(epochs + 1) * self.steps_per_epoch}"
+            )
         if self.steps_per_epoch % self.num_envs:
             raise ValueError(
                 f"steps_per_epoch ({self.steps_per_epoch}) must be a multiple of num_envs ({self.num_envs})"

@@ -27,6 +27,7 @@ import torch
 
 from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
 from safeil.algos.interrupts import RunInterrupted, deferred_interrupts
+from safeil.algos.memory import check_training_fits
 from safeil.algos.run_lock import run_directory_lock
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_resume_checkpoint, save_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
@@ -107,6 +108,7 @@ def build_learner(
 ) -> Learner:
     """Fresh networks and components, seeded by ``config.seed``; the action bounds (default [-1, 1])
     are recorded in checkpoints so that a loaded policy clips like the training rollouts."""
+    check_training_fits(config, observation_dim, action_dim)
     with torch.random.fork_rng():
         torch.manual_seed(config.seed)
         policy = GaussianPolicy(

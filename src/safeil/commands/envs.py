@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
@@ -26,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from safeil.envs.robots import ROBOTS
     from safeil.envs.tasks import task_spec
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for env_id in task_ids():
         robot, task, level = parse_task_id(env_id)
         if args.robot and robot != args.robot:

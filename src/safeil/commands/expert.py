@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import sys
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, make_config
+from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, config_to_json, make_config
 from safeil.algos.environments import make_env
-from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE
+from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, write_json_atomic
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import step_count as _step_count
+from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
 
 def _hidden_sizes(text: str) -> tuple[int, ...]:
@@ -63,6 +67,7 @@ def register(subparsers: Any) -> None:
     train.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
     train.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
     train.set_defaults(handler=run_train)
+    remember_defaults(train)
 
     export = expert_commands.add_parser(
         "export",
@@ -96,6 +101,24 @@ def run_train(args: argparse.Namespace) -> int:
     if args.resume:
         completed = int(load_resume_checkpoint(out)[0]["epoch"])
         config = config_from_json((out / CONFIG_FILE).read_text())
+        given = given_options(args)
+        recorded = {
+            "env": config.env_id,
+            "algo": config.algorithm,
+            "cost_limit": config.cost_limit,
+            "cost_margin": config.cost_margin,
+            "seed": config.seed,
+            "num_envs": config.num_envs,
+            "steps_per_epoch": config.steps_per_epoch,
+            "hidden_sizes": tuple(config.hidden_sizes),
+            "torch_threads": config.torch_threads,
+        }
+        refuse_changed_options(given, recorded, out)
+        steps = extended_steps(given, config.total_steps, completed * config.steps_per_epoch)
+        if steps != config.total_steps:
+            config = dataclasses.replace(config, total_steps=steps)
+            write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config)))
+            print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
     else:
         if (out / CHECKPOINT_FILE).exists():
             raise ValueError(f"{out} already holds a run; pass --resume to continue it or choose another --out")

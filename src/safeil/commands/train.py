@@ -14,12 +14,15 @@ Rate, written to ``RUN/evaluation.json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import step_count as _step_count
+from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
 # The PID multiplier's gains for LGAIL: half OmniSafe's TRPOPID gains (0.1, 0.01, 0.01). Its K_i is
 # per 20-episode epoch and LGAIL's epochs hold 10 episodes, so the half K_i keeps lambda's rise per
@@ -106,6 +109,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
     parser.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
     parser.set_defaults(handler=run)
+    remember_defaults(parser)
 
 
 def default_run_directory(algorithm: str, env_id: str, cost_limit: float, seed: int) -> Path:
@@ -113,13 +117,15 @@ def default_run_directory(algorithm: str, env_id: str, cost_limit: float, seed: 
 
 
 def run(args: argparse.Namespace) -> int:
+    from safeil.algos.config import config_to_json
     from safeil.algos.imitation import (
         IMITATION_CONFIG_FILE,
         imitation_config_from_dict,
         make_imitation_config,
         train_imitation,
+        write_imitation_config,
     )
-    from safeil.algos.runs import load_resume_checkpoint
+    from safeil.algos.runs import CONFIG_FILE, load_resume_checkpoint, write_json_atomic
     from safeil.commands._progress import epoch_progress
     from safeil.data.shipped import default_dataset
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
@@ -129,6 +135,26 @@ def run(args: argparse.Namespace) -> int:
     if args.resume:
         completed = int(load_resume_checkpoint(out)[0]["epoch"])
         config = imitation_config_from_dict(json.loads((out / IMITATION_CONFIG_FILE).read_text()))
+        generator = config.generator
+        given = given_options(args)
+        recorded = {
+            "algo": config.algorithm,
+            "env": generator.env_id,
+            "data": Path(config.data_path),
+            "cost_limit": config.cost_limit,
+            "cost_margin": generator.cost_margin,
+            "seed": generator.seed,
+            "num_envs": generator.num_envs,
+            "steps_per_epoch": generator.steps_per_epoch,
+            "eval_episodes": config.evaluation_episodes,
+        }
+        refuse_changed_options(given, recorded, out)
+        steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
+        if steps != generator.total_steps:
+            config = dataclasses.replace(config, generator=dataclasses.replace(generator, total_steps=steps))
+            write_imitation_config(config, out)
+            write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config.generator)))
+            print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
     else:
         preset = dict(PRESETS[args.preset])
         for key in ("steps", "num_envs", "steps_per_epoch"):
