@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# torch==2.13.0 is the local CPU build; an unpinned torch would download a multi-GB CUDA build.
+# torch is pinned; which build pip takes (CPU or CUDA) depends on its index (README, "Quick start").
 TORCH_PIN := torch==2.13.0
 
 .PHONY: install demo test tests lint typecheck unit clean
