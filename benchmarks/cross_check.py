@@ -5,7 +5,7 @@ exported by ``safeil.algos.policy_files``) for the same episode seeds on both im
 return and cost of each, with their means and the per-seed differences. The reference runs in a
 subprocess under ``--reference-python`` (see benchmarks/reference_data/README.md)::
 
-    python benchmarks/cross_check.py --reference-python /work/refenv/bin/python --episodes 20
+    python benchmarks/cross_check.py --reference-python REFENV/bin/python --episodes 20
 """
 
 from __future__ import annotations

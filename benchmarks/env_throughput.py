@@ -13,7 +13,7 @@ time limit at least once):
 
 Each figure is the median of ``--repeats`` runs. Usage::
 
-    python benchmarks/env_throughput.py --reference-python /work/refenv/bin/python --json out.json
+    python benchmarks/env_throughput.py --reference-python REFENV/bin/python --json out.json
 """
 
 from __future__ import annotations

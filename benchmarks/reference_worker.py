@@ -4,7 +4,7 @@
 This script runs ONLY under the separate reference virtualenv (Python 3.10, safety-gymnasium
 1.0.0, mujoco 2.3.3, gymnasium 0.28.1, numpy 1.23), e.g.::
 
-    /work/refenv/bin/python benchmarks/reference_worker.py throughput --env SafetyPointGoal1-v0
+    REFENV/bin/python benchmarks/reference_worker.py throughput --env SafetyPointGoal1-v0
 
 It uses the standard library, numpy, mujoco and safety_gymnasium only and never imports safeil, so
 the safeil benchmark can call it in a subprocess. Every subcommand prints exactly ONE JSON object to
