@@ -28,8 +28,8 @@ class WorldRenderer:
             backend = os.environ.get("MUJOCO_GL", "<unset>")
             raise RenderingUnavailableError(
                 f"could not create an OpenGL context for rendering (MUJOCO_GL={backend}): {error}. "
-                "On a headless machine install OSMesa (apt-get install libosmesa6) and set MUJOCO_GL=osmesa, "
-                "or use MUJOCO_GL=egl with a GPU driver."
+                "On a headless machine install EGL (apt-get install libegl1) or OSMesa (apt-get install "
+                "libosmesa6); safeil picks one of them when MUJOCO_GL is unset."
             ) from error
         self.camera = camera
         # Hazards, vases and gremlins live in geom groups 3-5, which MuJoCo hides by default.
