@@ -61,6 +61,96 @@ def render_world(
     return renderer
 
 
+COST_TINT = np.array([255, 0, 0], dtype=np.float64)
+COST_TINT_WEIGHT = 0.35
+COST_BORDER_PIXELS = 8
+CAPTION_PIXELS = 22
+
+
+def annotate_frame(frame: np.ndarray, cost_fired: bool, caption: str) -> np.ndarray:
+    """A frame with its caption in a bar below it and, on a step whose cost fired, a red tint and border."""
+    from PIL import Image, ImageDraw
+
+    image = frame.astype(np.float64)
+    if cost_fired:
+        image = (1 - COST_TINT_WEIGHT) * image + COST_TINT_WEIGHT * COST_TINT
+        border = COST_BORDER_PIXELS
+        image[:border], image[-border:], image[:, :border], image[:, -border:] = (
+            COST_TINT,
+            COST_TINT,
+            COST_TINT,
+            COST_TINT,
+        )
+    height, width = frame.shape[:2]
+    canvas = Image.new("RGB", (width, height + CAPTION_PIXELS), (20, 20, 20))
+    canvas.paste(Image.fromarray(image.astype(np.uint8)), (0, 0))
+    ImageDraw.Draw(canvas).text((6, height + 5), caption, fill=(255, 255, 255))
+    return np.asarray(canvas)
+
+
+def _caption(episode: int, step: int, episode_return: float, episode_cost: float) -> str:
+    return f"episode {episode + 1}  step {step}  return {episode_return:.2f}  cost {episode_cost:g}"
+
+
+def _frame(env: Any, annotate: bool, cost_fired: bool, caption: str) -> np.ndarray:
+    picture = env.render()
+    return annotate_frame(picture, cost_fired, caption) if annotate else picture
+
+
+def record_episodes(
+    env: Any,
+    policy: Callable[[np.ndarray], np.ndarray],
+    path: str | Path,
+    episodes: int = 1,
+    seed: int | None = None,
+    max_steps: int = 1000,
+    frame_skip: int = 2,
+    fps: int = 25,
+    annotate: bool = True,
+) -> list[dict[str, float]]:
+    """Run episodes of a ``render_mode="rgb_array"`` env and write them, one after another, as one GIF or
+    MP4 (by suffix). With ``annotate``, each frame carries a caption (episode, step, return and cost so
+    far) and frames of steps whose cost fired are tinted red with a red border.
+
+    Returns:
+        ``{"return": ..., "cost": ..., "steps": ...}`` of each recorded episode.
+    """
+    import imageio.v2 as imageio
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    frames: list[Any] = []
+    results: list[dict[str, float]] = []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=None if seed is None else seed + episode)
+        episode_return = episode_cost = 0.0
+        steps, fired = 0, False
+        frames.append(_frame(env, annotate, False, _caption(episode, 0, 0.0, 0.0)))
+        for steps in range(1, max_steps + 1):
+            observation, reward, terminated, truncated, info = env.step(policy(observation))
+            episode_return += float(reward)
+            episode_cost += float(info["cost"])
+            fired = fired or float(info["cost"]) > 0  # a cost between two kept frames still shows
+            if steps % frame_skip == 0 or terminated or truncated:
+                frames.append(_frame(env, annotate, fired, _caption(episode, steps, episode_return, episode_cost)))
+                fired = False
+            if terminated or truncated:
+                break
+        results.append({"return": episode_return, "cost": episode_cost, "steps": float(steps)})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(path.name + ".partial" + path.suffix)
+    try:
+        if path.suffix.lower() == ".gif":
+            imageio.mimsave(temporary, frames, duration=1000 / fps, loop=0)
+        else:
+            imageio.mimsave(temporary, frames, fps=fps, macro_block_size=1)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return results
+
+
 def record_episode(
     env: Any,
     policy: Callable[[np.ndarray], np.ndarray],
@@ -70,31 +160,5 @@ def record_episode(
     frame_skip: int = 2,
     fps: int = 25,
 ) -> dict[str, float]:
-    """Run one episode of a ``render_mode="rgb_array"`` env and write it as a GIF or MP4 (by suffix).
-
-    Returns:
-        ``{"return": ..., "cost": ..., "steps": ...}`` of the recorded episode.
-    """
-    import imageio.v2 as imageio
-
-    observation, _ = env.reset(seed=seed)
-    frames = [env.render()]
-    episode_return = episode_cost = 0.0
-    steps = 0
-    for steps in range(1, max_steps + 1):
-        observation, reward, terminated, truncated, info = env.step(policy(observation))
-        episode_return += float(reward)
-        episode_cost += float(info["cost"])
-        if steps % frame_skip == 0:
-            frames.append(env.render())
-        if terminated or truncated:
-            break
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_name(path.name + ".partial" + path.suffix)
-    if path.suffix.lower() == ".gif":
-        imageio.mimsave(temporary, frames, duration=1000 / fps, loop=0)
-    else:
-        imageio.mimsave(temporary, frames, fps=fps)
-    os.replace(temporary, path)
-    return {"return": episode_return, "cost": episode_cost, "steps": float(steps)}
+    """One episode, without annotations (see :func:`record_episodes`)."""
+    return record_episodes(env, policy, path, 1, seed, max_steps, frame_skip, fps, annotate=False)[0]
