@@ -17,8 +17,8 @@ the per-episode figures into ``benchmarks/results/fidelity/``::
     python benchmarks/fidelity.py --reference-python /path/to/refenv/bin/python            # full run
     python benchmarks/fidelity.py --reference-python /path/to/refenv/bin/python --quick    # a few seeds
 
-``--quick`` plays 2 seeds per task under ``open-loop-1`` and ``scripted-goal`` and writes nothing unless
-asked; it exits 1 when a reset already differs (trajectories part at step 0), which no chaos explains.
+``--quick`` plays 2 seeds per task under ``open-loop-1`` only and writes nothing unless asked; it exits
+1 when a reset already differs (trajectories part at step 0), which no chaos explains.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def policy_specs(task: str, quick: bool, export_dir: Path) -> list[tuple[str, st
     """(label, worker spec) of every policy played on ``task``."""
     robot, _, _ = parse_task_id(f"{task}-v0")
     specs = [(name, name) for name in OPEN_LOOP_SEQUENCES if not quick or name == "open-loop-1"]
-    if robot in ("Point", "Car"):
+    if robot in ("Point", "Car") and not quick:
         specs.append(("scripted-goal", f"scripted-goal:{robot}:{goal_lidar_start(task)}"))
     if not quick:
         from safeil.algos.policy_files import export_portable_policy
@@ -527,7 +527,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=None, help="seeds per task and policy (default 15; quick 2)")
     parser.add_argument("--first-seed", type=int, default=0, help="first reset seed")
     parser.add_argument("--jobs", type=int, default=2, help="reference processes side by side")
-    parser.add_argument("--quick", action="store_true", help="2 seeds, open-loop-1 and scripted-goal only")
+    parser.add_argument("--quick", action="store_true", help="2 seeds per task, open-loop-1 only")
     parser.add_argument("--write", action="store_true", help="write docs and records (default unless --quick)")
     parser.add_argument(
         "--versions",

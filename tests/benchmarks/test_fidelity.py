@@ -81,7 +81,7 @@ REFERENCE_PYTHON = os.environ.get("SAFEIL_REFERENCE_PYTHON")
     "where pyenv has 3.10) to run the fidelity benchmark's quick mode",
 )
 def test_fidelity_quick_mode_runs_against_the_reference():
-    """Every task, 2 seeds, open-loop-1 and the goal-seeker: no reset differs (exit 0)."""
+    """Every task, 2 seeds, open-loop-1: no reset differs (exit 0)."""
     completed = subprocess.run(
         [sys.executable, str(BENCHMARKS / "fidelity.py"), "--quick", "--reference-python", str(REFERENCE_PYTHON)],
         capture_output=True,
