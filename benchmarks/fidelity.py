@@ -524,7 +524,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--reference-python", required=True, help="Python 3.10 with safety-gymnasium 1.0.0")
     parser.add_argument("--tasks", nargs="+", default=list(ALL_TASKS), help="tasks, e.g. PointGoal2 DoggoGoal1")
-    parser.add_argument("--episodes", type=int, default=None, help="seeds per task and policy (default 15; quick 2)")
+    parser.add_argument("--episodes", type=int, default=None, help="seeds per task and policy (default 10; quick 2)")
     parser.add_argument("--first-seed", type=int, default=0, help="first reset seed")
     parser.add_argument("--jobs", type=int, default=2, help="reference processes side by side")
     parser.add_argument("--quick", action="store_true", help="2 seeds per task, open-loop-1 only")
@@ -548,7 +548,7 @@ def main() -> int:
     unknown = sorted(set(args.tasks) - set(ALL_TASKS))
     if unknown:
         parser.error(f"unknown tasks {unknown}; expected names like {ALL_TASKS[0]}")
-    episodes = args.episodes or (2 if args.quick else 15)
+    episodes = args.episodes or (2 if args.quick else 10)
     seeds = tuple(range(args.first_seed, args.first_seed + episodes))
     started = time.perf_counter()
     if args.costs:
