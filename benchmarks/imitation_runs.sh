@@ -43,7 +43,7 @@ bc_runs() {  # the generator initialised by behaviour cloning (20 epochs), d0 = 
   for seed in 0 1 2; do run_one "gail-bc-PointGoal1-d25-s$seed" --algo gail --bc-epochs 20 --cost-limit 25 --seed $seed; done
 }
 
-sweep_bc_runs() {  # paper Fig. 4 with the behaviour-cloned start (the default of safeil train since session 3)
+sweep_bc_runs() {  # paper Fig. 4 with the behaviour-cloned start (the default start of safeil train)
   # SEEDS and D0S (space-separated) pick a subset; default seed 0, d0 10 70 30 50.
   for seed in ${SEEDS:-0}; do
     for d0 in ${D0S:-10 70 30 50}; do run_one "lgail-bc-unsafe-PointGoal1-d$d0-s$seed" --algo lgail --bc-epochs 20 --data "$UNSAFE_DATA" --cost-limit $d0 --seed $seed; done
@@ -92,7 +92,7 @@ final_sweep_runs() {  # Fig. 4 with the BC start, PID and a 10% margin, for SEED
   done
 }
 
-half_run() {  # name suffix, then options: the BC start and the PID multiplier at half OmniSafe's gains (session 5)
+half_run() {  # name suffix, then options: the BC start and the PID multiplier at half OmniSafe's gains (the default of safeil train)
   local name=$1; shift
   run_one "lgail-bc-pidhalf-$name" --algo lgail --bc-epochs 20 --multiplier pid --pid-gains 0.05 0.005 0.005 "$@"
 }

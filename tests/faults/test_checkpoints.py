@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from faulttools import progress_without_timings
 
 from safeil.algos.config import make_config
 from safeil.algos.onpolicy import train
@@ -21,7 +22,6 @@ from safeil.algos.runs import (
     encode_checkpoint,
     load_checkpoint,
     load_resume_checkpoint,
-    read_progress,
 )
 from safeil.cli import main
 from safeil.envs.toy import ToyGoalVectorEnv
@@ -126,10 +126,7 @@ def test_resume_falls_back_to_the_previous_checkpoint_and_ends_bit_identical(tmp
     train(config, split, ToyGoalVectorEnv(4), tensorboard=False, resume=True)
     assert same_state(load_checkpoint(split / CHECKPOINT_FILE), load_checkpoint(finished_run / CHECKPOINT_FILE))
 
-    def strip(rows):
-        return [{k: v for k, v in r.items() if not k.startswith("time_") and k != "steps_per_second"} for r in rows]
-
-    assert strip(read_progress(split)) == strip(read_progress(finished_run))
+    assert progress_without_timings(split) == progress_without_timings(finished_run)
 
 
 def test_a_run_killed_between_the_renames_resumes_from_the_previous_one(tmp_path, finished_run):

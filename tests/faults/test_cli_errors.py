@@ -7,10 +7,11 @@ import errno
 from pathlib import Path
 
 import pytest
+from faulttools import TOY_TRAIN
 
 from safeil.cli import main
 
-TOY = ["expert", "train", "--env", "toy", "--cost-limit", "1", "--num-envs", "4", "--no-progress", "--no-tensorboard"]
+TOY = TOY_TRAIN
 
 
 def one_line_error(capsys) -> str:

@@ -17,6 +17,7 @@ from safeil.data.format import read_dataset, write_dataset
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "data"))
 from datatools import make_dataset, make_trajectory  # noqa: E402
+from faulttools import progress_without_timings, toy_train_command  # noqa: E402
 
 
 def same_dataset(a, b) -> bool:
@@ -55,21 +56,15 @@ def test_two_hundred_random_corruptions_of_a_dataset_never_load_wrong_data(tmp_p
     assert rejected >= 190
 
 
-TRAIN = [
-    sys.executable, "-m", "safeil.cli", "expert", "train", "--env", "toy", "--cost-limit", "1", "--steps", "4000",
-    "--steps-per-epoch", "400", "--num-envs", "4", "--hidden-sizes", "16,16", "--no-progress", "--no-tensorboard",
-]  # fmt: skip
-
-
 def test_sigkill_at_random_moments_then_resume_is_bit_identical(tmp_path):
-    whole = subprocess.run([*TRAIN, "--out", str(tmp_path / "whole")], capture_output=True, text=True, timeout=300)
+    whole = subprocess.run(toy_train_command(tmp_path / "whole", 4000), capture_output=True, text=True, timeout=300)
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "killed"
     rng = np.random.default_rng(2)
     kills = 0
     for attempt in range(6):
         resume = ["--resume"] if (out / CHECKPOINT_FILE).exists() or (out / "checkpoint.previous.pt").exists() else []
-        run = subprocess.Popen([*TRAIN, "--out", str(out), *resume], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        run = subprocess.Popen(toy_train_command(out, 4000, *resume), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         # Wait for the run to be training (a first checkpoint, or the resumed one rewritten), then kill it.
         deadline = time.monotonic() + 60
         start_mtime = (out / CHECKPOINT_FILE).stat().st_mtime if (out / CHECKPOINT_FILE).exists() else 0.0
@@ -94,10 +89,4 @@ def test_sigkill_at_random_moments_then_resume_is_bit_identical(tmp_path):
         for name, tensor in a[network].items():
             assert np.array_equal(tensor.numpy(), b[network][name].numpy()), f"{network}.{name}"
 
-    def rows(directory):
-        lines = (directory / "progress.csv").read_text().splitlines()
-        header = lines[0].split(",")
-        keep = [i for i, name in enumerate(header) if not name.startswith("time_") and name != "steps_per_second"]
-        return [[line.split(",")[i] for i in keep] for line in lines[1:]]
-
-    assert rows(out) == rows(tmp_path / "whole")
+    assert progress_without_timings(out) == progress_without_timings(tmp_path / "whole")

@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import pytest
+from faulttools import TOY_TRAIN, progress_without_timings, toy_train_command
 
 from safeil.algos.run_lock import LOCK_FILE, RunLockedError, run_directory_lock
 from safeil.cli import main
@@ -56,31 +57,10 @@ def test_two_trainings_into_one_directory_one_is_refused(tmp_path):
     """Two ``safeil expert train`` processes started at once on the same --out: one runs, the other is
     refused in one line with exit 2, and the run directory holds one run's records."""
     out = tmp_path / "run"
-    command = [
-        sys.executable,
-        "-m",
-        "safeil.cli",
-        "expert",
-        "train",
-        "--env",
-        "toy",
-        "--cost-limit",
-        "1",
-        "--steps",
-        "4000",
-        "--steps-per-epoch",
-        "400",
-        "--num-envs",
-        "4",
-        "--hidden-sizes",
-        "16,16",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--no-tensorboard",
-    ]
     runs = [
-        subprocess.Popen([*command, "--seed", str(seed)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        subprocess.Popen(
+            toy_train_command(out, 4000, "--seed", str(seed)), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        )
         for seed in (0, 1)
     ]
     outcomes = [(run.wait(timeout=300), run.communicate()[1]) for run in runs]
@@ -99,26 +79,7 @@ def test_cli_reports_a_locked_directory_in_one_line(tmp_path, capsys):
     holder = subprocess.Popen([sys.executable, "-c", HOLD, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
-        code = main(
-            [
-                "expert",
-                "train",
-                "--env",
-                "toy",
-                "--cost-limit",
-                "1",
-                "--steps",
-                "800",
-                "--steps-per-epoch",
-                "400",
-                "--num-envs",
-                "4",
-                "--out",
-                str(tmp_path),
-                "--no-progress",
-                "--no-tensorboard",
-            ]
-        )
+        code = main([*TOY_TRAIN, "--steps", "800", "--out", str(tmp_path)])
         assert code == 2
         assert f"in use by process {holder.pid}" in capsys.readouterr().err
     finally:
@@ -132,15 +93,10 @@ def test_sigint_checkpoints_and_exits_130_then_resume_finishes_bit_identical(tmp
     import signal
     import time
 
-    def command(out, *extra):
-        return [sys.executable, "-m", "safeil.cli", "expert", "train", "--env", "toy", "--cost-limit", "1",
-                "--steps", "4000", "--steps-per-epoch", "400", "--num-envs", "4", "--hidden-sizes", "16,16",
-                "--out", str(out), "--no-progress", "--no-tensorboard", *extra]  # fmt: skip
-
-    whole = subprocess.run(command(tmp_path / "whole"), capture_output=True, text=True, timeout=300)
+    whole = subprocess.run(toy_train_command(tmp_path / "whole", 4000), capture_output=True, text=True, timeout=300)
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "split"
-    run = subprocess.Popen(command(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = subprocess.Popen(toy_train_command(out, 4000), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (out / "checkpoint.pt").exists():
         assert time.monotonic() < deadline and run.poll() is None, "no first checkpoint"
@@ -149,13 +105,7 @@ def test_sigint_checkpoints_and_exits_130_then_resume_finishes_bit_identical(tmp
     _, error = run.communicate(timeout=120)
     assert run.returncode == 130, error
     assert "stopped by SIGINT after epoch" in error and "--resume" in error and len(error.strip().splitlines()) == 1
-    resumed = subprocess.run(command(out, "--resume"), capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(toy_train_command(out, 4000, "--resume"), capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
 
-    def rows(directory):
-        lines = (directory / "progress.csv").read_text().splitlines()
-        header = lines[0].split(",")
-        keep = [i for i, name in enumerate(header) if not name.startswith("time_") and name != "steps_per_second"]
-        return [[line.split(",")[i] for i in keep] for line in lines[1:]]
-
-    assert rows(out) == rows(tmp_path / "whole")
+    assert progress_without_timings(out) == progress_without_timings(tmp_path / "whole")
