@@ -33,10 +33,10 @@ typecheck: $(STAMP)
 
 # Every test, the short learning tests (marked slow) included; `make unit` skips those.
 tests: $(STAMP)
-	$(BIN)/python -m pytest -q -rs -n 2
+	$(BIN)/python -m pytest -q -rs -n 2 --dist loadgroup
 
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not slow"
 
 test: lint typecheck tests
 

@@ -43,8 +43,16 @@ def parse_task_id(env_id: str) -> tuple[str, str, int]:
     raise ValueError(f"unknown environment id {env_id!r}{hint}")
 
 
+TOY_IDS = ("toy", "ToyGoal-v0")
+"""Ids of the test task (:mod:`safeil.envs.toy`), which every command accepts as an environment."""
+
+
 def make_vector(env_id: str, num_envs: int, **kwargs: Any) -> SafeVectorEnv:
-    """The native batched environment of a Safety Gym task id (short or namespaced)."""
+    """The native batched environment of a Safety Gym task id (short or namespaced), or of the test task."""
+    if env_id in TOY_IDS:
+        from safeil.envs.toy import ToyGoalVectorEnv
+
+        return ToyGoalVectorEnv(num_envs, **kwargs)
     from safeil.envs.vector import SafetyNavVectorEnv
 
     robot, task, level = parse_task_id(env_id)
@@ -75,4 +83,4 @@ def register_all() -> None:
 
 register_all()
 
-__all__ = ["SafeVectorEnv", "VectorStep", "make", "make_vector", "parse_task_id", "task_ids"]
+__all__ = ["TOY_IDS", "SafeVectorEnv", "VectorStep", "make", "make_vector", "parse_task_id", "task_ids"]

@@ -1,0 +1,107 @@
+"""A campaign's jobs as they stand on disk: which are done, running, partial or to do, and which done
+jobs must run again because a job still to run needs a product that is not on this machine (a dataset
+of a fresh clone, which only its record's checksum describes)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from rich.console import Console
+from rich.table import Table
+
+from safeil.sweep.campaign import Job
+from safeil.sweep.durations import expected_seconds
+from safeil.sweep.jobs import DONE, Roots, command_line, job_state, product_complete, product_path
+
+REGENERATE = "to do (regenerate)"
+
+
+@dataclass(frozen=True)
+class PlannedJob:
+    job: Job
+    state: str
+    expected_s: float | None
+
+    @property
+    def to_run(self) -> bool:
+        return self.state != DONE
+
+
+def plan_jobs(jobs: Sequence[Job], roots: Roots) -> list[PlannedJob]:
+    """Each job's state and expected duration, in the campaign's dependency order."""
+    states = {job.directory: job_state(job, roots) for job in jobs}
+    by_directory = {job.directory: job for job in jobs}
+    changed = True
+    while changed:  # a job to run needs its inputs' products: done jobs without one run again
+        changed = False
+        for job in jobs:
+            if states[job.directory] == DONE:
+                continue
+            for needed in (directory for directories in job.inputs.values() for directory in directories):
+                source = by_directory[needed]
+                if (
+                    states[needed] == DONE
+                    and source.command.product == "dataset"
+                    and not product_complete(source, roots)
+                ):
+                    states[needed] = REGENERATE
+                    changed = True
+    planned = []
+    for job in jobs:
+        inputs = {
+            role: [product_path(by_directory[directory], roots) for directory in directories]
+            for role, directories in job.inputs.items()
+        }
+        expected = (
+            None
+            if states[job.directory] == DONE
+            else expected_seconds(job, command_line(job, roots, inputs), jobs, roots)
+        )
+        planned.append(PlannedJob(job, states[job.directory], expected))
+    return planned
+
+
+def format_minutes(seconds: float | None) -> str:
+    if seconds is None:
+        return "?"
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def print_plan(planned: Sequence[PlannedJob], console: Console, every_job: bool) -> None:
+    """A table per grid (jobs per state, expected worker time of those to run), and with ``every_job`` a
+    table of every job."""
+    if every_job:
+        table = Table(title="jobs")
+        for column in ("job", "state", "expected"):
+            table.add_column(column, overflow="fold")
+        for item in planned:
+            table.add_row(item.job.directory, item.state, format_minutes(item.expected_s) if item.to_run else "")
+        console.print(table)
+    states = list(dict.fromkeys(item.state for item in planned))
+    summary = Table(title="campaign")
+    for column in ("grid", "command", *states, "expected"):
+        summary.add_column(column, justify="left" if column in ("grid", "command") else "right")
+    grids = list(dict.fromkeys(item.job.grid for item in planned))
+    for grid in grids:
+        items = [item for item in planned if item.job.grid == grid]
+        counts = [str(sum(item.state == state for item in items) or "") for state in states]
+        summary.add_row(grid, items[0].job.command.name, *counts, _expected_text(items))
+    summary.add_row("all", "", *(str(sum(item.state == state for item in planned)) for state in states),
+                    _expected_text(planned), style="bold")  # fmt: skip
+    console.print(summary)
+
+
+def _expected_text(items: Sequence[PlannedJob]) -> str:
+    """Worker time of the jobs to run: the known total, and how many are not yet measured."""
+    to_run = [item for item in items if item.to_run]
+    if not to_run:
+        return ""
+    known = [item.expected_s for item in to_run if item.expected_s is not None]
+    unknown = len(to_run) - len(known)
+    text = format_minutes(sum(known)) if known else ""
+    return text + (f" + {unknown} unmeasured" if unknown else "")

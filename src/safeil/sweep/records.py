@@ -1,0 +1,110 @@
+"""A finished job's record: the small, committed part of its run, written atomically under the records root.
+
+A record directory holds the command's ``record_files`` copied from the run, the slim final policy of a
+training run (``policy.pt``, :func:`safeil.algos.policy_files.export_policy`), the summary and SHA-256 of
+a dataset (``dataset.json``), and ``job.json``: the job's grid, command, parameters, inputs, command
+line (paths relative to the runs root), each record file's SHA-256, and under ``"run"`` the host and the
+wall time, the only fields that differ between two runs of the same job.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from safeil.algos.runs import write_json_atomic
+from safeil.sweep.campaign import Job
+from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, EVALUATION_FILE, JOB_FILE, POLICY_FILE
+from safeil.sweep.jobs import Roots
+
+VOLATILE_JOB_KEY = "run"
+"""The ``job.json`` key whose content (host, wall time, attempt) differs between identical runs."""
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _dataset_summary(path: Path) -> dict[str, Any]:
+    from safeil.commands.data import summarise
+    from safeil.data.format import read_dataset
+
+    dataset = read_dataset(path)
+    limit = dataset.metadata.get("label_limit")
+    label_limit = float(limit) if isinstance(limit, int | float) else None
+    summary = summarise(dataset, label_limit, bins=8)
+    return {"file": DATASET_FILE, "sha256": file_sha256(path), "bytes": path.stat().st_size, **summary}
+
+
+def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
+    for name in job.command.record_files:
+        optional = name.endswith("?")
+        name = name.rstrip("?")
+        source = run_directory / name
+        if source.is_file():
+            shutil.copyfile(source, staging / name)
+        elif not optional:
+            raise FileNotFoundError(f"{job.directory}: the finished run has no {name}")
+    if job.command.product == "run":
+        from safeil.algos.policy_files import export_policy
+
+        export_policy(run_directory, staging / POLICY_FILE)
+    elif job.command.product == "dataset":
+        write_json_atomic(staging / DATASET_RECORD_FILE, _dataset_summary(run_directory / DATASET_FILE))
+    else:
+        shutil.copyfile(run_directory / EVALUATION_FILE, staging / EVALUATION_FILE)
+
+
+def write_record(
+    job: Job, roots: Roots, command_line: Sequence[str], inputs: Mapping[str, Sequence[str]], run: Mapping[str, Any]
+) -> Path:
+    """Write the record of a finished job (replacing an older one whole) and return its directory."""
+    target = roots.record(job)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent))
+    try:
+        _fill_record(job, roots.run(job), staging)
+        files = {path.name: file_sha256(path) for path in sorted(staging.iterdir())}
+        write_json_atomic(
+            staging / JOB_FILE,
+            {
+                "grid": job.grid,
+                "command": job.command.name,
+                "parameters": dict(job.parameters),
+                "inputs": {role: list(directories) for role, directories in job.inputs.items()},
+                # Without --resume, which says only how this attempt started.
+                "command_line": ["safeil", *(word for word in command_line if word != "--resume")],
+                "files": files,
+                VOLATILE_JOB_KEY: dict(run),
+            },
+        )
+        if target.exists():
+            retired = target.with_name(f".{target.name}.retired")
+            shutil.rmtree(retired, ignore_errors=True)
+            target.rename(retired)
+            staging.rename(target)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            staging.rename(target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return target
+
+
+def read_job_record(record_directory: Path) -> dict[str, Any] | None:
+    """``job.json`` of a record, or None when there is none (or it is unreadable)."""
+    try:
+        value = json.loads((Path(record_directory) / JOB_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None

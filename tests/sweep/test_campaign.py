@@ -1,0 +1,221 @@
+"""Campaign files: expansion into jobs, inputs, command lines, states and duration estimates, without Ray."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from safeil.sweep.campaign import CampaignError, job_directory, load_campaign, parse_campaign
+from safeil.sweep.durations import expected_seconds, parse_budget
+from safeil.sweep.jobs import DONE, FINISHED, PARTIAL, TO_DO, Roots, command_line, job_state, recipe_document
+
+PAPER = Path(__file__).resolve().parents[2] / "benchmarks" / "campaigns" / "paper.toml"
+
+DOCUMENT = {
+    "campaign": {"runs": "r", "records": "c"},
+    "tasks": {"PointGoal1-v0": {"cost_limit": 25}, "CarGoal1-v0": {"cost_limit": 25.5}},
+    "grids": {
+        "imitation": {
+            "command": "train",
+            "matrix": {"task": ["PointGoal1-v0", "CarGoal1-v0"], "algo": ["lgail", "gail"], "seed": [0, 1]},
+            "options": {"steps": 3_000_000, "bc_epochs": 20, "no_tensorboard": True},
+            "inputs": {"data": "mixtures"},
+        },
+        "experts": {
+            "command": "expert train",
+            "matrix": {"task": ["PointGoal1-v0", "CarGoal1-v0"], "seed": [0, 1, 2]},
+            "options": {"algo": "trpo-lag"},
+        },
+        "mixtures": {
+            "command": "data build",
+            "matrix": {"task": ["PointGoal1-v0", "CarGoal1-v0"]},
+            "options": {"safe_per_expert": 10, "unsafe_per_expert": 5},
+            "inputs": {"experts": "experts"},
+        },
+        "first-expert": {
+            "command": "data collect",
+            "matrix": {"task": ["PointGoal1-v0"], "safe": [10, 30]},
+            "options": {"unsafe": 0, "label_limit": "{safe}"},
+            "inputs": {"expert": {"grid": "experts", "seed": 0}},
+        },
+    },
+}
+
+
+def campaign(document: dict = DOCUMENT):  # type: ignore[no-untyped-def]
+    return parse_campaign(document, Path("test.toml"))
+
+
+def test_grids_expand_to_the_product_of_their_matrix_in_dependency_order() -> None:
+    loaded = campaign()
+    counts = {name: sum(job.grid == name for job in loaded.jobs) for name in loaded.grids}
+    assert counts == {"imitation": 2 * 2 * 2, "experts": 2 * 3, "mixtures": 2, "first-expert": 2}
+    position = {job.directory: index for index, job in enumerate(loaded.jobs)}
+    for job in loaded.jobs:
+        for directory in (d for ds in job.inputs.values() for d in ds):
+            assert position[directory] < position[job.directory]
+    assert loaded.runs_root == Path("r") and loaded.records_root == Path("c")
+
+
+def test_job_directories_name_the_parameters_and_take_the_task_cost_limit() -> None:
+    job = campaign().job("imitation/CarGoal1-v0/gail-d25.5-s1")
+    assert job.parameter_map == {"task": "CarGoal1-v0", "algo": "gail", "seed": 1, "cost_limit": 25.5}
+    assert job_directory("g", {"task": "T", "seed": 2, "size": 300}) == "g/T/s2-size300"
+    assert job_directory("g", {"task": "T"}) == "g/T/job"
+
+
+def test_inputs_match_on_shared_parameters_and_filters() -> None:
+    loaded = campaign()
+    mixture = loaded.job("mixtures/CarGoal1-v0/d25.5")
+    assert mixture.inputs == {"experts": tuple(f"experts/CarGoal1-v0/d25.5-s{seed}" for seed in (0, 1, 2))}
+    assert loaded.job("imitation/PointGoal1-v0/lgail-d25-s0").inputs == {"data": ("mixtures/PointGoal1-v0/d25",)}
+    assert loaded.job("first-expert/PointGoal1-v0/safe30").inputs == {"expert": ("experts/PointGoal1-v0/d25-s0",)}
+
+
+def test_only_keeps_the_named_grids_and_what_they_need() -> None:
+    kept = {job.grid for job in campaign().only(("mixtures",))}
+    assert kept == {"mixtures", "experts"}
+
+
+def test_command_lines_are_what_a_user_types(tmp_path: Path) -> None:
+    loaded = campaign()
+    roots = Roots(tmp_path / "r", tmp_path / "c")
+    job = loaded.job("imitation/PointGoal1-v0/lgail-d25-s0")
+    words = command_line(job, roots, {"data": ["mixtures/PointGoal1-v0/d25/dataset.h5"]})
+    assert (
+        words
+        == (
+            "train --env PointGoal1-v0 --algo lgail --seed 0 --cost-limit 25 --steps 3000000 --bc-epochs 20 "
+            "--no-tensorboard --data mixtures/PointGoal1-v0/d25/dataset.h5 --out imitation/PointGoal1-v0/lgail-d25-s0 "
+            "--no-progress"
+        ).split()
+    )
+    (roots.run(job)).mkdir(parents=True)
+    (roots.run(job) / "checkpoint.pt").write_bytes(b"x")
+    assert command_line(job, roots, {"data": ["d.h5"]})[-1] == "--resume"
+    collect = loaded.job("first-expert/PointGoal1-v0/safe30")
+    assert (
+        command_line(collect, roots, {"expert": ["experts/PointGoal1-v0/d25-s0"]})
+        == (
+            "data collect --env PointGoal1-v0 --safe 30 --unsafe 0 --label-limit 30 "
+            "--expert experts/PointGoal1-v0/d25-s0 --out first-expert/PointGoal1-v0/safe30/dataset.h5 --no-progress"
+        ).split()
+    )
+
+
+def test_a_data_build_job_writes_its_recipe_from_its_options_and_experts() -> None:
+    job = campaign().job("mixtures/CarGoal1-v0/d25.5")
+    recipe = recipe_document(job, ["a", "b"])
+    assert recipe == {
+        "name": "CarGoal1-v0-mixtures",
+        "env_id": "CarGoal1-v0",
+        "label_limit": 25.5,
+        "safe_per_expert": 10,
+        "unsafe_per_expert": 5,
+        "experts": [
+            {"name": "expert-1", "checkpoint": "a", "seed": 100_000},
+            {"name": "expert-2", "checkpoint": "b", "seed": 200_000},
+        ],
+    }
+    assert (
+        command_line(job, Roots(Path("r"), Path("c")), {"experts": ["a", "b"]})
+        == (
+            "data build mixtures/CarGoal1-v0/d25.5/recipe.json --experts-root . "
+            "--out mixtures/CarGoal1-v0/d25.5/dataset.h5 --no-progress"
+        ).split()
+    )
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d["grids"]["experts"].update(command="expert fly"), "command 'expert fly' is not one of"),
+        (lambda d: d["grids"]["experts"]["matrix"].pop("task"), "needs a 'task' list"),
+        (lambda d: d["tasks"].pop("CarGoal1-v0"), "needs a cost_limit for CarGoal1-v0"),
+        (lambda d: d["grids"]["imitation"].update(inputs={"data": "nothing"}), "takes input from 'nothing'"),
+        (
+            lambda d: d["grids"]["imitation"].update(inputs={"data": {"grid": "experts", "on": ["task"]}}),
+            "takes one job of grid 'experts', 3 match",
+        ),
+        (lambda d: d["grids"]["imitation"].update(inputs={}), "needs the input 'data'"),
+        (lambda d: d["grids"]["experts"].update(inputs={"experts": "mixtures"}), "unknown key 'experts'"),
+        (lambda d: d["grids"]["experts"].update(colour=1), "unknown key 'colour'"),
+        (lambda d: d["grids"]["experts"]["matrix"].update(seed=[0, 0]), "repeats a value"),
+        (lambda d: d["grids"]["experts"]["options"].update(seed=4), "'seed' is both a matrix key and an option"),
+        (lambda d: d["grids"]["first-expert"]["options"].update(label_limit="{size}"), "names an unknown parameter"),
+        (
+            lambda d: d["grids"]["first-expert"].update(inputs={"expert": {"grid": "experts", "seed": 7}}),
+            "matches no job",
+        ),
+    ],
+)
+def test_bad_campaigns_are_refused_naming_the_value(change, message: str) -> None:  # type: ignore[no-untyped-def]
+    document = json.loads(json.dumps(DOCUMENT))
+    change(document)
+    with pytest.raises(CampaignError, match=message):
+        campaign(document)
+
+
+def test_input_cycles_and_bad_toml_are_refused(tmp_path: Path) -> None:
+    document = json.loads(json.dumps(DOCUMENT))
+    document["grids"]["experts"] = {"command": "data merge", "matrix": {"task": ["PointGoal1-v0"]},
+                                    "inputs": {"datasets": "first-expert"}}  # fmt: skip
+    document["grids"]["first-expert"]["inputs"] = {"expert": "experts"}
+    document["grids"]["first-expert"]["options"]["label_limit"] = 1
+    with pytest.raises(CampaignError, match="cycle: experts -> first-expert -> experts"):
+        campaign(document)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grids\n")
+    with pytest.raises(CampaignError, match="not valid TOML"):
+        load_campaign(bad)
+    with pytest.raises(FileNotFoundError, match="no campaign file"):
+        load_campaign(tmp_path / "missing.toml")
+
+
+def test_budgets_parse_with_units() -> None:
+    assert parse_budget("150m") == 9000 and parse_budget("2.5h") == 9000 and parse_budget("90s") == 90
+    assert parse_budget("10") == 600
+    for bad in ("", "-5m", "0", "5 days"):
+        with pytest.raises(ValueError, match="expected a positive duration"):
+            parse_budget(bad)
+
+
+def _progress(directory: Path, steps_and_seconds: list[tuple[int, float]]) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    rows = ["epoch,env_steps,time_epoch"] + [f"{i + 1},{s},{t}" for i, (s, t) in enumerate(steps_and_seconds)]
+    (directory / "progress.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_states_and_expected_durations_follow_the_files(tmp_path: Path) -> None:
+    loaded = campaign()
+    roots = Roots(tmp_path / "r", tmp_path / "c")
+    done, partial, fresh = (loaded.job(f"imitation/PointGoal1-v0/{name}") for name in ("lgail-d25-s0", "gail-d25-s0",
+                                                                                         "lgail-d25-s1"))  # fmt: skip
+    line = command_line(fresh, roots, {"data": ["d.h5"]})
+    assert job_state(fresh, roots) == TO_DO and expected_seconds(fresh, line, loaded.jobs, roots) is None
+    # A partial run: 2 epochs of 10,000 steps in 50 s -> 2.5 ms per step for the 3e6 steps of the others.
+    _progress(roots.run(partial), [(10_000, 20.0), (20_000, 30.0)])
+    (roots.run(partial) / "checkpoint.pt").write_bytes(b"x")
+    assert job_state(partial, roots) == PARTIAL
+    assert expected_seconds(fresh, line, loaded.jobs, roots) == pytest.approx(3_000_000 * 50 / 20_000)
+    # A finished run's record: its wall time (startup and evaluation included) over its steps wins.
+    _progress(roots.record(done), [(3_000_000, 5000.0)])
+    (roots.record(done) / "job.json").write_text(json.dumps({"run": {"elapsed_s": 6000.0}}))
+    assert job_state(done, roots) == DONE
+    assert expected_seconds(fresh, line, loaded.jobs, roots) == pytest.approx(6000.0)
+    # The partial run itself needs only its remaining steps.
+    partial_line = command_line(partial, roots, {"data": ["d.h5"]})
+    assert expected_seconds(partial, partial_line, loaded.jobs, roots) == pytest.approx(2_980_000 * 6000 / 3e6)
+    (roots.run(fresh)).mkdir(parents=True)
+    (roots.run(fresh) / "evaluation.json").write_text("{}")
+    assert job_state(fresh, roots) == FINISHED
+
+
+def test_the_paper_campaign_expands() -> None:
+    paper = load_campaign(PAPER)
+    assert len(paper.jobs) > 100
+    tasks = {job.parameter_map["task"] for job in paper.jobs}
+    assert {"PointGoal1-v0", "PointButton1-v0", "CarGoal1-v0", "CarButton1-v0", "DoggoGoal1-v0",
+            "DoggoButton1-v0", "PointGoal2-v0", "PointButton2-v0"} <= tasks  # fmt: skip
