@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from safeil.sweep.campaign import CampaignError, job_directory, load_campaign, parse_campaign
+from safeil.sweep.campaign import CampaignError, job_directory, load_campaign, parse_campaign, parse_where
 from safeil.sweep.durations import expected_seconds, parse_budget
 from safeil.sweep.jobs import DONE, FINISHED, PARTIAL, TO_DO, Roots, command_line, job_state, recipe_document
 
@@ -77,6 +77,14 @@ def test_inputs_match_on_shared_parameters_and_filters() -> None:
 def test_only_keeps_the_named_grids_and_what_they_need() -> None:
     kept = {job.grid for job in campaign().only(("mixtures",))}
     assert kept == {"mixtures", "experts"}
+    chosen = campaign().only(("experts",), parse_where(["seed=2", "task=CarGoal1-v0,PointGoal1-v0"]))
+    assert [job.directory for job in chosen] == ["experts/PointGoal1-v0/d25-s2", "experts/CarGoal1-v0/d25.5-s2"]
+    needed = {job.directory for job in campaign().only(("imitation",), parse_where(["task=CarGoal1-v0", "seed=1"]))}
+    assert len(needed) == 2 + 1 + 3  # two runs, their mixture and its three experts
+    with pytest.raises(CampaignError, match="no job matches"):
+        campaign().only((), parse_where(["seed=9"]))
+    with pytest.raises(ValueError, match="expected KEY=VALUE"):
+        parse_where(["seed"])
 
 
 def test_command_lines_are_what_a_user_types(tmp_path: Path) -> None:

@@ -41,7 +41,9 @@ def register(subparsers: Any) -> None:
         metavar="RUN_DIR",
         type=Path,
         nargs="+",
-        help="run directories (each with progress.csv and imitation.json or config.json)",
+        help="run directories (each with progress.csv and imitation.json or config.json), or one campaign "
+        "file (.toml): every table and figure of its finished records, with the paper's numbers beside them, "
+        "in OUT/README.md (default OUT: reports/<campaign>)",
     )
     parser.add_argument("--out", type=Path, default=Path("reports"), help="directory to write figures and tables to")
     parser.add_argument(
@@ -256,6 +258,17 @@ def write_sweep_reports(
 
 
 def run_report(args: argparse.Namespace) -> int:
+    if len(args.run_dirs) == 1 and args.run_dirs[0].suffix == ".toml":
+        from safeil.commands._campaign_report import write_campaign_report
+
+        out = args.out if args.out != Path("reports") else Path("reports") / args.run_dirs[0].stem
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ReportWarning)  # the report lists missing jobs itself
+            text, written = write_campaign_report(args.run_dirs[0], out, args.dpi, write_reports)
+        print(text)
+        for path in written:
+            print(f"wrote {path}")
+        return 0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ReportWarning)
         try:

@@ -31,6 +31,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--only", action="append", default=None, metavar="GRID",
         help="run only this grid and the jobs it needs (repeatable)",
     )  # fmt: skip
+    parser.add_argument(
+        "--where", action="append", default=None, metavar="KEY=VALUE[,VALUE]",
+        help="run only the jobs whose parameter KEY takes one of these values, and the jobs they need "
+        "(repeatable; e.g. --where seed=2 --where task=PointGoal1-v0,CarGoal1-v0)",
+    )  # fmt: skip
     parser.add_argument("--jobs", type=_positive_int, default=None, help="local workers (default: one per core)")
     parser.add_argument("--budget", default=None, help="wall-time budget, e.g. 90s, 150m or 2.5h (default: none)")
     parser.add_argument("--address", default=None, help="a Ray cluster to run on, e.g. ray://HOST:10001 or HOST:6379")
@@ -42,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from safeil.sweep.campaign import load_campaign
+    from safeil.sweep.campaign import load_campaign, parse_where
     from safeil.sweep.durations import parse_budget
     from safeil.sweep.jobs import Roots
     from safeil.sweep.plan import plan_jobs, print_plan
@@ -52,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--jobs sets the workers of a local Ray; a cluster given by --address has its own")
     budget = None if args.budget is None else parse_budget(args.budget)
     campaign = load_campaign(args.campaign)
-    jobs = campaign.only(tuple(args.only)) if args.only else campaign.jobs
+    where = parse_where(args.where or [])
+    jobs = campaign.only(tuple(args.only or ()), where) if args.only or where else campaign.jobs
     roots = Roots(campaign.runs_root.resolve(), campaign.records_root.resolve())
     console = Console(highlight=False, width=None if sys.stdout.isatty() else 140)
     planned = plan_jobs(jobs, roots)

@@ -121,12 +121,23 @@ class Campaign:
                 return job
         raise KeyError(f"no job {directory!r} in campaign {self.name!r}")
 
-    def only(self, grid_names: tuple[str, ...]) -> tuple[Job, ...]:
-        """The jobs of the named grids and, recursively, the jobs they need."""
+    def only(
+        self, grid_names: tuple[str, ...] = (), where: Mapping[str, tuple[str, ...]] | None = None
+    ) -> tuple[Job, ...]:
+        """The jobs of the named grids (all grids when none is named) whose parameters take one of the
+        values in ``where`` (compared as text), and, recursively, the jobs they need."""
         unknown = sorted(set(grid_names) - set(self.grids))
         if unknown:
             raise CampaignError(f"{self.path}: no grid {unknown[0]!r}; grids: {', '.join(self.grids)}")
-        wanted = {job.directory for job in self.jobs if job.grid in grid_names}
+        where = where or {}
+        wanted = {
+            job.directory
+            for job in self.jobs
+            if (not grid_names or job.grid in grid_names)
+            and all(_text(job.parameter_map.get(key)) in values for key, values in where.items())
+        }
+        if not wanted:
+            raise CampaignError(f"{self.path}: no job matches --only {list(grid_names)} --where {dict(where)}")
         by_directory = {job.directory: job for job in self.jobs}
         pending = list(wanted)
         while pending:
@@ -135,6 +146,21 @@ class Campaign:
                     wanted.add(needed)
                     pending.append(needed)
         return tuple(job for job in self.jobs if job.directory in wanted)
+
+
+def _text(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def parse_where(items: list[str]) -> dict[str, tuple[str, ...]]:
+    """``["task=PointGoal1-v0,CarGoal1-v0", "seed=2"]`` -> ``{"task": ("PointGoal1-v0", "CarGoal1-v0"), ...}``."""
+    parsed: dict[str, tuple[str, ...]] = {}
+    for item in items:
+        key, separator, values = item.partition("=")
+        if not separator or not key or not values:
+            raise ValueError(f"--where {item!r}: expected KEY=VALUE[,VALUE...], e.g. seed=2 or task=PointGoal1-v0")
+        parsed[key] = tuple(value.strip() for value in values.split(","))
+    return parsed
 
 
 def load_campaign(path: str | Path) -> Campaign:

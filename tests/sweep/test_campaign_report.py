@@ -1,0 +1,49 @@
+"""``safeil report CAMPAIGN``: the paper's numbers beside safeil's, and missing jobs listed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from safeil.cli import main
+from safeil.commands._campaign_report import paper_comparison
+from safeil.report.runs import Run
+
+
+def _run(algorithm: str, cost: float, returns: float, rate: float, within: float) -> Run:
+    evaluation = {"cost_mean": cost, "return_mean": returns, "cost_rate": rate, "fraction_within_limit": within}
+    return Run(Path("r"), algorithm, "PointGoal1-v0", 25.0, 0, {"env_steps": np.array([1.0])}, evaluation)
+
+
+def test_the_comparison_puts_the_paper_beside_the_mean_over_seeds() -> None:
+    runs = {"lgail+bc": [_run("lgail+bc", 20.0, 12.0, 0.02, 0.6), _run("lgail+bc", 30.0, 14.0, 0.04, 0.4)],
+            "gail": [_run("gail", 41.5, 19.0, 0.05, 0.2)]}  # fmt: skip
+    table = paper_comparison("PointGoal1-v0", 25.0, runs)
+    assert table is not None
+    # LGAIL: Cost (20 + 30) / 2 = 25.0 against the paper's 22.5; Return 13.0 against 10.1.
+    assert "| LGAIL (BC start) | 25.0 | 22.5 | +2.5 | 13.0 | 10.1 | +2.9 | 0.030 | 0.026 | 50% |" in table
+    assert "| GAIL | 41.5 † | 86.5 | -45.0 | 19.0 | 7.7 | +11.3 | 0.050 | 0.100 | 20% |" in table
+    assert paper_comparison("PointGoal1-v0", 10.0, runs) is None  # the paper has no such row
+
+
+def test_the_campaign_report_lists_missing_jobs_and_evaluations(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.chdir(tmp_path)  # a campaign's roots are relative to the working directory
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.toy]\ncost_limit = 1\n'
+        '[grids.experts]\ncommand = "expert train"\nmatrix = { task = ["toy"], seed = [0, 1] }\n'
+        '[grids.held-out]\ncommand = "eval"\nmatrix = { task = ["toy"], seed = [0, 1] }\ninputs = { run = "experts" }\n'
+    )
+    for seed, cost in ((0, 2.0), (1, 4.0)):
+        record = tmp_path / "records" / "held-out" / "toy" / f"s{seed}"
+        record.mkdir(parents=True)
+        (record / "job.json").write_text("{}")
+        summary = {"cost_mean": cost, "return_mean": 1.0, "fraction_within_limit": 0.5, "episodes": 100}
+        (record / "evaluation.json").write_text(json.dumps(summary))
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    assert "## experts (`expert train`): 0 of 2 jobs finished" in text
+    assert "- `experts/toy/d1-s0`" in text and "- `experts/toy/d1-s1`" in text
+    # Cost over the two seeds: mean 3.0, population std 1.0.
+    assert "| toy | EXPERT | 2 | 100 | 3.0 ± 1.0 | 1.00 ± 0.00 | 50% |" in text
