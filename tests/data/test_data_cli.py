@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ import safeil.data.collect
 import safeil.data.recipes
 from safeil.cli import build_parser, main
 from safeil.data import read_dataset
-from safeil.data.collect import Expert, ExpertLoadError
+from safeil.data.collect import Expert
 
 TURN_RATES = {"expert-1": 0.0, "expert-2": -0.5, "expert-3": 0.3}
 
@@ -110,18 +109,6 @@ def test_collect_reports_a_kind_that_is_too_rare(tmp_path, scripted, capsys):
     error = capsys.readouterr().err
     assert "kept 1/1 safe and 0/5 unsafe" in error and "unsafe episodes (cost > 1000) are too rare" in error
     assert not (tmp_path / "x.h5").exists()
-
-
-def test_collect_without_a_policy_loader_says_so(tmp_path, monkeypatch, capsys):
-    import safeil.algos
-
-    monkeypatch.delattr(safeil.algos, "load_policy", raising=False)
-    monkeypatch.setitem(sys.modules, "safeil.algos.evaluation", None)  # the import fails
-    with pytest.raises(ExpertLoadError, match="safeil.algos.load_policy is not available"):
-        safeil.data.collect.load_expert(tmp_path)
-    code = main(["data", "collect", "--expert", str(tmp_path), "--label-limit", "25", "--out", str(tmp_path / "x.h5")])
-    assert code == 2
-    assert "safeil data: error: cannot load an expert checkpoint" in capsys.readouterr().err
 
 
 def test_build_recipe_from_a_json_recipe(tmp_path, scripted, capsys):

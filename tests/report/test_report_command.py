@@ -155,15 +155,6 @@ def test_expert_lines_default_to_the_dataset_the_runs_recorded(
     assert "the runs recorded 2 expert datasets; no expert lines (give --expert-data)" in capsys.readouterr().err
 
 
-def test_expert_data_without_the_data_module_is_a_clear_error(
-    standard_runs: list[Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-):
-    monkeypatch.setitem(sys.modules, "safeil.data.format", None)  # makes the import fail
-    code = run_report([str(standard_runs[0]), "--out", str(tmp_path / "out"), "--expert-data", "experts.h5"])
-    assert code == 2
-    assert "--expert-data experts.h5 needs safeil.data.format" in capsys.readouterr().err
-
-
 def test_every_option_has_help():
     parser = argparse.ArgumentParser()
     report.register(parser.add_subparsers())

@@ -97,18 +97,9 @@ def file_stem(env_id: str, cost_limit: float) -> str:
 
 
 def expert_levels_from_data(path: Path) -> tuple[str, float, float]:
-    """``(env_id, mean episode cost, mean episode return)`` of an expert dataset.
+    """``(env_id, mean episode cost, mean episode return)`` of an expert dataset."""
+    from safeil.data.format import read_dataset
 
-    Raises:
-        ImportError: ``safeil.data.format`` is not available.
-    """
-    try:
-        from safeil.data.format import read_dataset
-    except ImportError as error:
-        raise ImportError(
-            f"--expert-data {path} needs safeil.data.format to read the dataset, but it cannot be imported "
-            f"({error}); give --expert-cost and --expert-return instead"
-        ) from error
     dataset = read_dataset(path)
     return str(dataset.env_id), float(dataset.episode_costs().mean()), float(dataset.episode_returns().mean())
 
@@ -278,11 +269,7 @@ def run_report(args: argparse.Namespace) -> int:
             if data_path is None and not args.sweep and (args.expert_cost is None or args.expert_return is None):
                 data_path = recorded_dataset(runs)
             if data_path is not None:
-                try:
-                    expert_data = expert_levels_from_data(data_path)
-                except ImportError as error:
-                    print(f"safeil report: error: {error}", file=sys.stderr)
-                    return 2
+                expert_data = expert_levels_from_data(data_path)
             if args.sweep:
                 tables, written = write_sweep_reports(
                     runs,

@@ -337,7 +337,7 @@ def load_expert(
 
     Raises:
         FileNotFoundError: when there is nothing at ``path``.
-        ExpertLoadError: when ``safeil.algos`` has no ``load_policy`` or the environment is unknown.
+        ExpertLoadError: when the checkpoint does not say its environment and none is given.
     """
     path = Path(path)
     if not path.exists():
@@ -360,18 +360,8 @@ def load_expert(
 
 
 def _policy_loader() -> Callable[..., Any]:
-    """``safeil.algos.load_policy`` (or ``safeil.algos.evaluation.load_policy``), imported lazily."""
-    try:
-        import safeil.algos as algos
+    """``safeil.algos.evaluation.load_policy``, imported when first needed: ``safeil.algos`` builds on
+    ``safeil.data`` (imitation reads datasets), so ``safeil.data`` cannot import it at module level."""
+    from safeil.algos.evaluation import load_policy
 
-        loader: Callable[..., Any] | None = getattr(algos, "load_policy", None)
-        if loader is None:
-            from safeil.algos.evaluation import load_policy
-
-            loader = load_policy
-    except ImportError as error:
-        raise ExpertLoadError(
-            f"cannot load an expert checkpoint: safeil.algos.load_policy is not available ({error}); "
-            "train an expert with 'safeil expert train' on a safeil that provides it"
-        ) from error
-    return loader
+    return load_policy

@@ -21,7 +21,7 @@ from typing import Any
 from rich.console import Console
 
 from safeil.algos.run_lock import run_directory_lock
-from safeil.sweep.jobs import Roots
+from safeil.sweep.jobs import RUNNING, Roots
 from safeil.sweep.plan import PlannedJob
 from safeil.sweep.progress import SweepDisplay
 from safeil.sweep.worker import COMPLETED, NOT_STARTED, Deadline, run_job
@@ -103,7 +103,11 @@ def ray_session(options: SweepOptions, runs_root: Path) -> Iterator[Any]:
 def run_sweep(planned: Sequence[PlannedJob], roots: Roots, options: SweepOptions, console: Console) -> SweepResult:
     """Run the jobs of ``planned`` that are not done; return each one's outcome."""
     result = SweepResult()
-    to_run = [item for item in planned if item.to_run]
+    for item in planned:
+        if item.state == RUNNING:  # held by a live process: left to it, not started twice
+            result.outcomes[item.job.directory] = NOT_STARTED
+            result.details[item.job.directory] = "running in another process on this host"
+    to_run = [item for item in planned if item.to_run and item.state != RUNNING]
     if not to_run:
         return result
     roots.runs.mkdir(parents=True, exist_ok=True)
@@ -117,13 +121,19 @@ def run_sweep(planned: Sequence[PlannedJob], roots: Roots, options: SweepOptions
         remote = ray.remote(run_job).options(num_cpus=1, max_retries=RETRIES, retry_exceptions=True)
         references: dict[str, Any] = {}
         for item in to_run:
+            if any(result.outcomes.get(directory) == NOT_STARTED for directories in item.job.inputs.values()
+                   for directory in directories):  # fmt: skip
+                result.outcomes[item.job.directory] = NOT_STARTED
+                result.details[item.job.directory] = "needs a job that is running in another process"
+                continue
             needed = [references[directory] for directories in item.job.inputs.values() for directory in directories
                       if directory in references]  # fmt: skip
             references[item.job.directory] = remote.remote(item.job, roots, peers, deadline, *needed)
         workers = int(ray.cluster_resources().get("CPU", 1))
-        display = SweepDisplay(to_run, roots, workers, console, live=options.live)
+        submitted = [item for item in to_run if item.job.directory in references]
+        display = SweepDisplay(submitted, roots, workers, console, live=options.live)
         try:
-            _collect(ray, references, to_run, display, result, deadline)
+            _collect(ray, references, submitted, display, result, deadline)
         finally:
             deadline.stop_file.unlink(missing_ok=True)
     return result
