@@ -22,7 +22,7 @@ from safeil.data.dataset import ExpertDataset, Trajectory
 from safeil.data.format import write_dataset
 from safeil.envs.toy import ToyGoalVectorEnv
 from safeil.rl.cpo import CPOConfig
-from safeil.rl.multipliers import GradientMultiplierConfig
+from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 from safeil.rl.trust_region import TRPOConfig
 
 
@@ -74,8 +74,12 @@ def toy_dataset(episodes: int, seed: int = 100) -> ExpertDataset:
 
 
 def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:
-    configs = {name: make_imitation_config(name, tmp_path / "data.h5", env_id="toy") for name in IMITATION_ALGORITHMS}
+    configs = {
+        name: make_imitation_config(f"{name}-paper", tmp_path / "data.h5", env_id="toy")
+        for name in IMITATION_ALGORITHMS
+    }
     lgail, gail, rail, cgail, two_iwil = (configs[name] for name in ("lgail", "gail", "rail", "cgail", "2iwil"))
+    assert all(config.behavior_cloning is None for config in configs.values())  # Algorithm 1's random start
     assert isinstance(lgail.generator.multiplier, GradientMultiplierConfig)
     assert lgail.generator.multiplier.initial_value == 1.0 and lgail.generator.multiplier.learning_rate == 5e-2
     assert lgail.generator.normalized_penalty  # Eq. 18
@@ -93,6 +97,23 @@ def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:
     lgail_fields = config_to_dict(dataclasses.replace(lgail.generator, algorithm="x", multiplier=None))
     assert gail_fields == lgail_fields
     assert gail.discriminator == lgail.discriminator
+
+
+def test_the_recommended_recipes_clone_first_and_lgail_uses_the_pid_multiplier(tmp_path: Path) -> None:
+    for name in IMITATION_ALGORITHMS:
+        config = make_imitation_config(name, tmp_path / "data.h5", env_id="toy")
+        assert config.recipe == name and config.algorithm == name
+        assert config.behavior_cloning is not None and config.behavior_cloning.epochs == 20
+        paper = make_imitation_config(f"{name}-paper", tmp_path / "data.h5", env_id="toy")
+        # The two recipes of an algorithm differ only in the start and LGAIL's multiplier.
+        same_multiplier = dataclasses.replace(config.generator, multiplier=paper.generator.multiplier)
+        unified = dataclasses.replace(config, behavior_cloning=None, recipe="", generator=same_multiplier)
+        assert unified == dataclasses.replace(paper, recipe="")
+    lgail = make_imitation_config("lgail", tmp_path / "data.h5", env_id="toy").generator.multiplier
+    assert isinstance(lgail, PIDMultiplierConfig)
+    assert (lgail.proportional_gain, lgail.integral_gain, lgail.derivative_gain) == (0.05, 0.005, 0.005)
+    with pytest.raises(ValueError, match="unknown algorithm 'vail'; expected one of lgail, lgail-paper, gail"):
+        make_imitation_config("vail", tmp_path / "data.h5")
 
 
 def test_config_round_trips_through_json_and_rejects_bad_values(tmp_path: Path) -> None:
@@ -132,14 +153,16 @@ def test_dataset_of_the_wrong_dimension_is_rejected(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: Path) -> None:
+@pytest.mark.parametrize("recipe", ["", "-paper"], ids=["recommended", "paper"])
+def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: Path, recipe: str) -> None:
     """The hand-made expert walks through the hazard (cost ~7 per lap, ~18 per episode). With d0 = 2,
-    GAIL copies it; LGAIL must detour around the hazard and still make laps to the goal."""
+    GAIL copies it; LGAIL must detour around the hazard and still make laps to the goal. Both the
+    recommended recipes and the paper's."""
     path = write_dataset(toy_dataset(20), tmp_path / "toy.h5")
     results = {}
     for algorithm in ("gail", "lgail"):
         config = make_imitation_config(
-            algorithm,
+            algorithm + recipe,
             path,
             evaluation_episodes=40,
             env_id="toy",

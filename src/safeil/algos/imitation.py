@@ -4,9 +4,12 @@ Every variant is the on-policy trainer of ``safeil.algos.onpolicy`` (TRPO genera
 critics) with the discriminator reward of ``safeil.algos.imitation_reward``; they differ only in
 their :class:`ImitationConfig`:
 
+Named recipes (``safeil.algos.imitation_recipes``) choose each variant's start and LGAIL's multiplier:
+``lgail`` is safeil's recommended setting, ``lgail-paper`` the paper's.
+
 | variant | policy step | multiplier | reward | expert data |
 | --- | --- | --- | --- | --- |
-| ``lgail`` | TRPO | gradient on lambda (Eq. 17; Adam, init 1, lr 5e-2), Eq. 18 objective | discriminator | all |
+| ``lgail`` | TRPO | PID (recommended) or gradient on lambda (Eq. 17), Eq. 18 objective | discriminator | all |
 | ``gail`` | TRPO | none | discriminator | all |
 | ``rail`` | TRPO | none | discriminator - 5 * cost (appendix C) | all |
 | ``cgail`` | CPO | (in the step) | discriminator | all |
@@ -24,11 +27,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
+from safeil.algos.imitation_recipes import imitation_recipe
 from safeil.algos.imitation_reward import DiscriminatorReward
 from safeil.algos.runs import CHECKPOINT_FILE, write_json_atomic
 from safeil.rl.behavior_cloning import BehaviorCloningConfig
@@ -61,6 +65,8 @@ class ImitationConfig:
     """Episodes of the final evaluation (paper: 30)."""
     behavior_cloning: BehaviorCloningConfig | None = None
     """Initialise the generator by behaviour cloning on the expert pairs (None: the paper's random init)."""
+    recipe: str = ""
+    """The named recipe it was made from (``safeil.algos.imitation_recipes``); empty when made by hand."""
 
     def __post_init__(self) -> None:
         if self.algorithm not in IMITATION_ALGORITHMS:
@@ -107,23 +113,27 @@ IMITATION_ALGORITHMS: dict[str, Callable[..., dict[str, Any]]] = {
 
 
 def make_imitation_config(
-    algorithm: str,
+    recipe: str,
     data_path: str | Path,
     discriminator: DiscriminatorConfig | None = None,
     evaluation_episodes: int = 30,
-    behavior_cloning: BehaviorCloningConfig | None = None,
+    behavior_cloning: BehaviorCloningConfig | None | Literal["recipe"] = "recipe",
     **generator: Any,
 ) -> ImitationConfig:
-    """The named variant with generator overrides (``env_id``, ``cost_limit``, ``total_steps``, ...)."""
-    if algorithm not in IMITATION_ALGORITHMS:
-        raise ValueError(f"unknown algorithm {algorithm!r}; expected one of {', '.join(IMITATION_ALGORITHMS)}")
-    parts = IMITATION_ALGORITHMS[algorithm](**generator)
+    """The config of a named recipe (``lgail``, ``lgail-paper``, ``gail``, ...; see
+    ``safeil.algos.imitation_recipes``) with overrides: ``behavior_cloning`` (None: a random start) and the
+    generator's fields (``env_id``, ``cost_limit``, ``total_steps``, ``multiplier``, ...)."""
+    chosen = imitation_recipe(recipe)
+    if chosen.multiplier is not None and "multiplier" not in generator:
+        generator["multiplier"] = chosen.multiplier
+    parts = IMITATION_ALGORITHMS[chosen.algorithm](**generator)
     return ImitationConfig(
-        algorithm=algorithm,
+        algorithm=chosen.algorithm,
         data_path=str(data_path),
         discriminator=discriminator or DiscriminatorConfig(),
         evaluation_episodes=evaluation_episodes,
-        behavior_cloning=behavior_cloning,
+        behavior_cloning=chosen.behavior_cloning if behavior_cloning == "recipe" else behavior_cloning,
+        recipe=chosen.name,
         **parts,
     )
 
@@ -142,6 +152,7 @@ def imitation_config_to_dict(config: ImitationConfig) -> dict[str, Any]:
         "filter_by_episode_cost": config.filter_by_episode_cost,
         "evaluation_episodes": config.evaluation_episodes,
         "behavior_cloning": None if config.behavior_cloning is None else dataclasses.asdict(config.behavior_cloning),
+        "recipe": config.recipe,
     }
 
 

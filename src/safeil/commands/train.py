@@ -1,14 +1,13 @@
 """``safeil train``: safe imitation learning (LGAIL by default) from an expert dataset.
 
-With no options it runs LGAIL on PointGoal1 with the shipped experts' 45-trajectory mixture and a
-cost limit d0 = 25, for 3e6 environment steps, starting from a behaviour-cloned policy
-(``--bc-epochs 0``: from a random policy, as the paper's Algorithm 1), with the PID Lagrange
-multiplier at half OmniSafe's gains (``--multiplier gradient``: the paper's Eq. 17; on PointGoal1
-this default meets d0 = 25 with Cost 20.6 and Return 18.3 over 3 seeds, docs/results.md);
-``--preset demo`` is a short
-run (what ``make demo`` shows). Runs are resumable (``--resume``) and end with a 30-episode
-evaluation of the final policy (Cost, Return, fraction of episodes within d0) plus the training Cost
-Rate, written to ``RUN/evaluation.json``.
+With no options it runs safeil's recommended LGAIL recipe (``--algo lgail``: a behaviour-cloned start
+and the PID Lagrange multiplier, ``safeil.algos.imitation_recipes``) on PointGoal1 with the shipped
+experts' 45-trajectory mixture and a cost limit d0 = 25, for 3e6 environment steps. ``--algo
+lgail-paper`` is the paper's setting (random start, the gradient multiplier of Eq. 17); every baseline
+has both forms (``gail``, ``gail-paper``, ...). ``--preset demo`` is a short run (what ``make demo``
+shows). Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
+(Cost, Return, fraction of episodes within d0) plus the training Cost Rate, written to
+``RUN/evaluation.json``.
 """
 
 from __future__ import annotations
@@ -24,15 +23,6 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import step_count as _step_count
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
-# The PID multiplier's gains for LGAIL: half OmniSafe's TRPOPID gains (0.1, 0.01, 0.01). Its K_i is
-# per 20-episode epoch and LGAIL's epochs hold 10 episodes, so the half K_i keeps lambda's rise per
-# environment step; K_p and K_d were halved with it (the triple measured in docs/results.md, session 5).
-LGAIL_PID_GAINS = (0.05, 0.005, 0.005)
-
-# Behaviour cloning before the adversarial phase (docs/results.md: on PointGoal1 it is what lets LGAIL
-# reach both d0 = 25 and a return >= 12 within 3e6 steps; the paper's random start stays at ~10).
-DEFAULT_BC_EPOCHS = 20
-
 PRESETS: dict[str, dict[str, Any]] = {
     # The paper-scale run: 3e6 steps (the paper's PointGoal1 curves), 10 envs x 1000-step episodes per epoch.
     "full": {"steps": 3_000_000, "num_envs": 10, "steps_per_epoch": 10_000},
@@ -42,7 +32,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from safeil.algos.imitation import IMITATION_ALGORITHMS
+    from safeil.algos.imitation_recipes import IMITATION_RECIPES
 
     parser = subparsers.add_parser(
         "train",
@@ -50,7 +40,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=__doc__,
         formatter_class=HelpFormatter,
     )
-    parser.add_argument("--algo", default="lgail", choices=sorted(IMITATION_ALGORITHMS), help="the algorithm")
+    parser.add_argument(
+        "--algo",
+        default="lgail",
+        choices=list(IMITATION_RECIPES),
+        help="the algorithm and its recipe: NAME is safeil's recommended setting, NAME-paper the paper's",
+    )
     parser.add_argument("--env", default="PointGoal1-v0", help="environment id")
     parser.add_argument(
         "--data",
@@ -71,11 +66,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--multiplier",
         choices=("gradient", "pid"),
         default=None,
-        help="LGAIL's Lagrange multiplier (default: pid). 'pid' is the PID Lagrangian (Stooke et al., 2020) "
-        "with --pid-gains; 'gradient' is the paper's Eq. 17 (Adam, init 1, lr 5e-2, Table 5), whose lambda "
-        "climbs by about its learning rate per epoch whatever the violation, too slowly for a d0 far below "
-        "the experts' cost (PointGoal1, unsafe-only data, d0 = 10: Cost 15.6 against <= 11; docs/results.md). "
-        "Only LGAIL has a multiplier",
+        help="LGAIL's Lagrange multiplier (default: the recipe's; pid for lgail, gradient for lgail-paper). 'pid' "
+        "is the PID Lagrangian (Stooke et al., 2020) with --pid-gains; 'gradient' is the paper's Eq. 17 (Adam, "
+        "init 1, lr 5e-2, Table 5), whose lambda climbs by about its learning rate per epoch whatever the "
+        "violation. Only LGAIL has a multiplier",
     )
     parser.add_argument(
         "--pid-gains",
@@ -83,9 +77,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         nargs=3,
         metavar=("KP", "KI", "KD"),
         default=None,
-        help="the PID multiplier's gains K_p K_i K_d (default: half OmniSafe's 0.1 0.01 0.01, all three; its K_i "
-        "is per 20-episode epoch, twice LGAIL's 10, so the half keeps lambda's rise per environment step). "
-        "OmniSafe's own gains overshoot at d0 = 25 and cost return (docs/results.md)",
+        help="the PID multiplier's gains K_p K_i K_d (default: the recommended recipe's, half OmniSafe's "
+        "0.1 0.01 0.01)",
     )
     parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
@@ -96,11 +89,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--bc-epochs",
         type=int,
-        default=DEFAULT_BC_EPOCHS,
-        help="initialise the generator by behaviour cloning on the expert pairs for this many epochs; "
-        "0 starts from a random policy as the paper's Algorithm 1 does (LGAIL then meets d0 = 25 on "
-        "PointGoal1 but imitates worse in 3e6 steps, see docs/results.md); the clone's own evaluation "
-        "goes to RUN/behavior_cloning.json",
+        default=None,
+        help="initialise the generator by behaviour cloning on the expert pairs for this many epochs (default: "
+        "the recipe's; 20 for NAME, 0 for NAME-paper); 0 starts from a random policy as the paper's Algorithm 1 "
+        "does; the clone's own evaluation goes to RUN/behavior_cloning.json",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
     parser.add_argument("--eval-episodes", type=int, default=30, help="episodes of the final evaluation")
@@ -125,11 +117,12 @@ def run(args: argparse.Namespace) -> int:
         train_imitation,
         write_imitation_config,
     )
+    from safeil.algos.imitation_recipes import LGAIL_PID_GAINS, imitation_recipe
     from safeil.algos.runs import CONFIG_FILE, load_resume_checkpoint, write_json_atomic
     from safeil.commands._progress import epoch_progress
     from safeil.data.shipped import default_dataset
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
-    from safeil.rl.multipliers import PIDMultiplierConfig
+    from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 
     out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
     if args.resume:
@@ -138,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         generator = config.generator
         given = given_options(args)
         recorded = {
-            "algo": config.algorithm,
+            "algo": config.recipe or config.algorithm,
             "env": generator.env_id,
             "data": Path(config.data_path),
             "cost_limit": config.cost_limit,
@@ -160,22 +153,28 @@ def run(args: argparse.Namespace) -> int:
         for key in ("steps", "num_envs", "steps_per_epoch"):
             if getattr(args, key) is not None:
                 preset[key] = getattr(args, key)
-        if args.multiplier is not None and args.algo != "lgail":
+        recipe = imitation_recipe(args.algo)
+        if args.multiplier is not None and recipe.algorithm != "lgail":
             raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
-        multiplier_kind = args.multiplier or "pid"
-        if args.pid_gains is not None and (args.algo != "lgail" or multiplier_kind != "pid"):
-            used = f"--multiplier {multiplier_kind}" if args.algo == "lgail" else args.algo
+        multiplier_kind = args.multiplier or ("gradient" if recipe.pid_gains is None else "pid")
+        if args.pid_gains is not None and (recipe.algorithm != "lgail" or multiplier_kind != "pid"):
+            used = f"--multiplier {multiplier_kind}" if recipe.algorithm == "lgail" else args.algo
             raise ValueError(f"--pid-gains {args.pid_gains}: needs lgail with --multiplier pid, not {used}")
         data = args.data if args.data is not None else default_dataset(args.env)
         multiplier: dict[str, Any] = {}
-        if args.algo == "lgail" and multiplier_kind == "pid":
-            gains = LGAIL_PID_GAINS if args.pid_gains is None else tuple(args.pid_gains)
-            multiplier["multiplier"] = PIDMultiplierConfig(
-                proportional_gain=gains[0], integral_gain=gains[1], derivative_gain=gains[2]
-            )
-        if args.bc_epochs < 0:
+        if recipe.algorithm == "lgail" and (args.multiplier is not None or args.pid_gains is not None):
+            if multiplier_kind == "gradient":
+                multiplier["multiplier"] = GradientMultiplierConfig()
+            else:
+                gains = args.pid_gains or recipe.pid_gains or LGAIL_PID_GAINS
+                multiplier["multiplier"] = PIDMultiplierConfig(
+                    proportional_gain=gains[0], integral_gain=gains[1], derivative_gain=gains[2]
+                )
+        if args.bc_epochs is not None and args.bc_epochs < 0:
             raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
-        behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
+        behavior_cloning: Any = "recipe"
+        if args.bc_epochs is not None:
+            behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
         config = make_imitation_config(
             args.algo,
             data,
