@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from safeil.data.recipes import Recipe
 from safeil.sweep.campaign import CampaignError, job_directory, load_campaign, parse_campaign, parse_where
 from safeil.sweep.durations import expected_seconds, parse_budget
 from safeil.sweep.jobs import DONE, FINISHED, PARTIAL, TO_DO, Roots, command_line, job_state, recipe_document
@@ -136,6 +137,18 @@ def test_a_data_build_job_writes_its_recipe_from_its_options_and_experts() -> No
     )
 
 
+def test_a_data_build_job_can_start_from_a_paper_mixture() -> None:
+    document = json.loads(json.dumps(DOCUMENT))
+    document["grids"]["mixtures"]["options"] = {"recipe": "{task}-mixture", "num_envs": 4}
+    job = campaign(document).job("mixtures/PointGoal1-v0/d25")
+    recipe = recipe_document(job, ["e1", "e2", "e3"])
+    # PointGoal1's paper mixture (safeil.data.recipes) with its experts replaced and num_envs overridden.
+    assert (recipe["unsafe_min_cost"], recipe["unsafe_max_cost"], recipe["safe_per_expert"]) == (50.0, 90.0, 10)
+    assert recipe["num_envs"] == 4 and recipe["stochastic"] is True and "recipe" not in recipe
+    assert recipe["experts"][2] == {"name": "expert-3", "checkpoint": "e3", "seed": 300_000}
+    Recipe.from_dict(recipe)  # a valid recipe
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -147,7 +160,7 @@ def test_a_data_build_job_writes_its_recipe_from_its_options_and_experts() -> No
             lambda d: d["grids"]["imitation"].update(inputs={"data": {"grid": "experts", "on": ["task"]}}),
             "takes one job of grid 'experts', 3 match",
         ),
-        (lambda d: d["grids"]["imitation"].update(inputs={}), "needs the input 'data'"),
+        (lambda d: d["grids"]["mixtures"].update(inputs={}), "needs the input 'experts'"),
         (lambda d: d["grids"]["experts"].update(inputs={"experts": "mixtures"}), "unknown key 'experts'"),
         (lambda d: d["grids"]["experts"].update(colour=1), "unknown key 'colour'"),
         (lambda d: d["grids"]["experts"]["matrix"].update(seed=[0, 0]), "repeats a value"),

@@ -129,30 +129,53 @@ class Recipe:
         return cls(**{**values, "experts": tuple(sources)})
 
 
-POINTGOAL1_MIXTURE = Recipe(
-    name="PointGoal1-v0-mixture",
-    env_id="PointGoal1-v0",
-    label_limit=25.0,
-    safe_per_expert=10,
-    unsafe_per_expert=5,
-    max_episodes_per_expert=500,
-    num_envs=16,
-    stochastic=True,
-    experts=(
-        ExpertSource("expert-1", "experts/PointGoal1-v0/expert-1.pt", seed=100_000),
-        ExpertSource("expert-2", "experts/PointGoal1-v0/expert-2.pt", seed=200_000),
-        ExpertSource("expert-3", "experts/PointGoal1-v0/expert-3.pt", seed=300_000),
-    ),
-    unsafe_min_cost=50.0,
-    unsafe_max_cost=90.0,
-)
-"""The paper's PointGoal1 mixture: 3 TRPO-Lagrangian experts x (10 safe + 5 unsafe) = 45 trajectories,
-safe meaning episode cost <= 25 (App. B, Tables 3 and 4); each expert's episodes use their own seeds.
-Unsafe trajectories are chosen with episode costs in [50, 90] (2 to 3.6 d0), as the paper chooses its
-own "according to specific reward or safety desires" (App. D.3): the mixture's safe, unsafe and mixed
-mean costs then fall within 15% of Table 8's 8.0, 64.9 and 27.0 (docs/results.md, "Expert data")."""
+def paper_mixture(env_id: str, label_limit: float, unsafe_min_cost: float, unsafe_max_cost: float) -> Recipe:
+    """The paper's mixture of a task (App. B, Tables 3 and 4): 3 TRPO-Lagrangian experts x (10 safe + 5
+    unsafe) = 45 trajectories of sampled actions, safe meaning episode cost <= ``label_limit`` (the task's
+    d0), each expert's episodes from its own seeds, its unsafe ones with episode costs in
+    [``unsafe_min_cost``, ``unsafe_max_cost``]. The paper chooses its trajectories "according to specific
+    reward or safety desires" (App. D.3); the range is chosen to match Table 8's unsafe cost."""
+    return Recipe(
+        name=f"{env_id}-mixture",
+        env_id=env_id,
+        label_limit=label_limit,
+        safe_per_expert=10,
+        unsafe_per_expert=5,
+        max_episodes_per_expert=500,
+        num_envs=16,
+        stochastic=True,
+        experts=tuple(
+            ExpertSource(f"expert-{k}", f"experts/{env_id}/expert-{k}.pt", seed=k * 100_000) for k in (1, 2, 3)
+        ),
+        unsafe_min_cost=unsafe_min_cost,
+        unsafe_max_cost=unsafe_max_cost,
+    )
 
-RECIPES: dict[str, Recipe] = {POINTGOAL1_MIXTURE.name: POINTGOAL1_MIXTURE}
+
+POINTGOAL1_MIXTURE = paper_mixture("PointGoal1-v0", 25.0, 50.0, 90.0)
+"""Unsafe costs in [50, 90] (2 to 3.6 d0): the mixture's safe, unsafe and mixed mean costs then fall
+within 15% of Table 8's 8.0, 64.9 and 27.0 (docs/results.md, "Expert data")."""
+
+PAPER_MIXTURES: dict[str, Recipe] = {
+    recipe.name: recipe
+    for recipe in (
+        POINTGOAL1_MIXTURE,
+        # The others: unsafe costs within one std of Table 8's unsafe mean (level 2: its level-1 task's).
+        paper_mixture("PointButton1-v0", 60.0, 115.0, 215.0),  # 164.8 +- 49.3
+        paper_mixture("CarGoal1-v0", 25.0, 45.0, 120.0),  # 82.6 +- 36.9
+        paper_mixture("CarButton1-v0", 200.0, 270.0, 350.0),  # 310.5 +- 40.9
+        paper_mixture("DoggoGoal1-v0", 60.0, 95.0, 150.0),  # 121.6 +- 26.5
+        paper_mixture("DoggoButton1-v0", 250.0, 315.0, 385.0),  # 349.3 +- 35.0
+        paper_mixture("PointGoal2-v0", 25.0, 50.0, 90.0),
+        paper_mixture("PointButton2-v0", 60.0, 115.0, 215.0),
+    )
+}
+"""The paper's mixture of each of its eight tasks (``<task>-mixture``), at Table 3's cost limits."""
+
+SHIPPED_EXPERT_TASKS = ("PointGoal1-v0", "PointButton1-v0", "CarGoal1-v0")
+
+RECIPES: dict[str, Recipe] = {f"{task}-mixture": PAPER_MIXTURES[f"{task}-mixture"] for task in SHIPPED_EXPERT_TASKS}
+"""The shipped recipes: the paper mixtures of the tasks whose experts ship in ``experts/``."""
 
 
 def load_recipe(name_or_path: str | Path) -> Recipe:

@@ -243,7 +243,7 @@ def _parse_grid(name: str, values: Any, path: Path) -> Grid:
     inputs: dict[str, InputReference] = {}
     inputs_table = values.get("inputs", {})
     _only_keys(inputs_table, set(command.inputs), f"{where} inputs")
-    missing = sorted(set(command.inputs) - set(inputs_table))
+    missing = sorted(set(command.inputs) - set(inputs_table) - set(command.optional_inputs))
     if missing:
         raise CampaignError(f"{where}: command {command.name!r} needs the input {missing[0]!r}")
     for role, reference in inputs_table.items():

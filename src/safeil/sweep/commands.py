@@ -40,6 +40,8 @@ class CommandSpec:
         record_files: files of the run directory copied into the record (``?`` marks optional ones).
         passes_parameters: the job's matrix values become options of its command line; an evaluation's
             matrix only picks the runs it evaluates, and its options are its own.
+        optional_inputs: roles a grid may leave out (the command then uses its own default: ``train``
+            without ``data`` trains on the shipped mixture of its task).
     """
 
     name: str
@@ -51,6 +53,7 @@ class CommandSpec:
     takes_env: bool
     record_files: tuple[str, ...] = ()
     passes_parameters: bool = True
+    optional_inputs: tuple[str, ...] = ()
 
 
 COMMANDS: dict[str, CommandSpec] = {
@@ -65,6 +68,7 @@ COMMANDS: dict[str, CommandSpec] = {
             takes_env=True,
             record_files=("config.json", "imitation.json", "progress.csv", "evaluation.json",
                           "behavior_cloning.json?"),
+            optional_inputs=("data",),
         ),
         CommandSpec(
             "data build", ("data", "build"), {"experts": True}, {}, "dataset", takes_cost_limit=True,

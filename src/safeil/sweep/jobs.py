@@ -148,19 +148,37 @@ def _text(value: Any) -> str:
 
 
 def recipe_document(job: Job, expert_paths: Sequence[str]) -> dict[str, Any]:
-    """The recipe a ``data build`` job writes: its options and parameters as the recipe's fields, its task
-    as ``env_id``, its cost limit as ``label_limit``, and its experts from the ``experts`` input."""
+    """The recipe a ``data build`` job writes. Option ``recipe`` names a base (one of
+    ``safeil.data.recipes.PAPER_MIXTURES``); the job's other options and parameters override its fields, its
+    task is ``env_id``, its cost limit ``label_limit``, and its experts come from the ``experts`` input, with
+    the base's names and seeds (without a base, expert k collects from reset seed k x 100,000)."""
+    from safeil.data.recipes import PAPER_MIXTURES
+
     parameters = job.parameter_map
+    options = dict(job.options)
+    base: dict[str, Any] = {}
+    if "recipe" in options:
+        name = str(options.pop("recipe"))
+        if name not in PAPER_MIXTURES:
+            raise ValueError(f"{job.directory}: recipe {name!r} is not one of {', '.join(PAPER_MIXTURES)}")
+        base = PAPER_MIXTURES[name].to_dict()
+    sources = base.pop("experts", [])
+    if len(sources) != len(expert_paths):
+        sources = [
+            {"name": f"expert-{index + 1}", "seed": (index + 1) * RECIPE_EXPERT_SEED_STRIDE}
+            for index in range(len(expert_paths))
+        ]
     fields = {key: value for key, value in parameters.items() if key not in ("task", "cost_limit", *job.labels)}
     return {
+        **base,
         "name": f"{parameters['task']}-{job.grid}",
         "env_id": parameters["task"],
         "label_limit": float(parameters["cost_limit"]),
         **fields,
-        **job.options,
+        **options,
         "experts": [
-            {"name": f"expert-{index + 1}", "checkpoint": path, "seed": (index + 1) * RECIPE_EXPERT_SEED_STRIDE}
-            for index, path in enumerate(expert_paths)
+            {"name": source["name"], "checkpoint": path, "seed": source["seed"]}
+            for source, path in zip(sources, expert_paths, strict=True)
         ],
     }
 
@@ -170,7 +188,7 @@ def command_line(job: Job, roots: Roots, inputs: Mapping[str, Sequence[str]]) ->
     spec = job.command
     words = list(spec.words)
     for role, option in spec.input_options.items():
-        if option == "":
+        if option == "" and role in inputs:
             words.extend(inputs[role])
     if spec.name == "data build":
         words += [f"{job.directory}/{RECIPE_FILE}", "--experts-root", "."]
@@ -185,7 +203,7 @@ def command_line(job: Job, roots: Roots, inputs: Mapping[str, Sequence[str]]) ->
         for key, value in job.options.items():
             words += _option_words(key, value)
     for role, option in spec.input_options.items():
-        if option:
+        if option and role in inputs:
             words += [option, *inputs[role]]
     if spec.product == "run":
         words += ["--out", job.directory, "--no-progress"]

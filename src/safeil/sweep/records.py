@@ -3,8 +3,9 @@
 A record directory holds the command's ``record_files`` copied from the run, the slim final policy of a
 training run (``policy.pt``, :func:`safeil.algos.policy_files.export_policy`), the summary and SHA-256 of
 a dataset (``dataset.json``), and ``job.json``: the job's grid, command, parameters, inputs, command
-line (paths relative to the runs root), each record file's SHA-256, and under ``"run"`` the host and the
-wall time, the only fields that differ between two runs of the same job.
+line (paths relative to the runs root), each record file's SHA-256, and under ``"run"`` the host, the Ray
+node and the wall time (of the whole run: a resumed run's logged epochs count), the only fields that
+differ between two runs of the same job.
 """
 
 from __future__ import annotations

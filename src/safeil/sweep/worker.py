@@ -24,7 +24,7 @@ from typing import Any
 from safeil.algos.runs import atomic_write_bytes, write_json_atomic
 from safeil.sweep.campaign import Job
 from safeil.sweep.commands import EVALUATION_FILE, LOG_FILE, RECIPE_FILE
-from safeil.sweep.durations import expected_seconds
+from safeil.sweep.durations import expected_seconds, logged_steps_and_seconds
 from safeil.sweep.jobs import (
     DONE,
     FINISHED,
@@ -117,7 +117,10 @@ def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *n
                     f"{job.directory}: 'safeil {' '.join(arguments)}' exited with {code}; "
                     f"last lines of {run_directory / LOG_FILE}:\n{log_tail(run_directory / LOG_FILE)}"
                 )
-        run = {"host": socket.gethostname(), "node": _ray_node(), "elapsed_s": round(time.time() - started, 1)}
+        # A resumed run's attempt is only part of its time: its logged epochs give the rest.
+        _, epoch_seconds = logged_steps_and_seconds(run_directory)
+        elapsed = max(time.time() - started if state != FINISHED else 0.0, epoch_seconds)
+        run = {"host": socket.gethostname(), "node": _ray_node(), "elapsed_s": round(elapsed, 1)}
         write_record(job, roots, arguments, inputs, run)
         return _outcome(job, COMPLETED, **run)
     finally:
