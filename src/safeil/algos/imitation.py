@@ -34,14 +34,19 @@ import numpy as np
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
 from safeil.algos.imitation_recipes import imitation_recipe
 from safeil.algos.imitation_reward import DiscriminatorReward
-from safeil.algos.runs import CHECKPOINT_FILE, write_json_atomic
+from safeil.algos.runs import (
+    BEHAVIOR_CLONING_FILE,
+    CHECKPOINT_FILE,
+    EVALUATION_FILE,
+    IMITATION_CONFIG_FILE,
+    write_json_atomic,
+)
 from safeil.rl.behavior_cloning import BehaviorCloningConfig
 from safeil.rl.discriminator import DiscriminatorConfig
 
 if TYPE_CHECKING:
     from safeil.algos.onpolicy import Learner
 
-IMITATION_CONFIG_FILE = "imitation.json"
 RAIL_PENALTY = 5.0
 
 
@@ -195,12 +200,8 @@ def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None
     path.write_text(json.dumps(imitation_config_to_dict(config), indent=2, sort_keys=True) + "\n")
 
 
-EVALUATION_FILE = "evaluation.json"
 EVALUATION_NOISE_SEED = 20_000
 """Seed of the action noise of the final (stochastic) evaluation, offset by the run's seed."""
-
-
-BEHAVIOR_CLONING_FILE = "behavior_cloning.json"
 
 
 def initialize_by_behavior_cloning(

@@ -10,6 +10,10 @@ Layout of a run directory::
                       header line with the SHA-256 of that payload, verified on every load
     checkpoint.previous.pt  the checkpoint before it, which resume falls back to when the latest fails
                       its check (a run killed while writing, a damaged file)
+    imitation.json    imitation runs: the resolved ImitationConfig
+    evaluation.json   imitation runs, once finished: the final evaluation
+    behavior_cloning.json  imitation runs with a behaviour-cloned start: the clone's evaluation
+    run.lock          the lock of a live run (safeil.algos.run_lock)
 """
 
 from __future__ import annotations
@@ -26,12 +30,19 @@ from typing import Any
 
 import torch
 
+# The run directory's file names, defined here only (training, evaluation, report and sweep import them).
 CONFIG_FILE = "config.json"
 PROGRESS_FILE = "progress.csv"
 CHECKPOINT_FILE = "checkpoint.pt"
 PREVIOUS_CHECKPOINT_FILE = "checkpoint.previous.pt"
-CHECKPOINT_MAGIC = b"safeil-checkpoint\n"
 TENSORBOARD_DIRECTORY = "tensorboard"
+IMITATION_CONFIG_FILE = "imitation.json"
+"""Imitation runs: the resolved :class:`~safeil.algos.imitation.ImitationConfig`."""
+EVALUATION_FILE = "evaluation.json"
+"""A finished run's final evaluation (imitation runs; a sweep's ``eval`` jobs too)."""
+BEHAVIOR_CLONING_FILE = "behavior_cloning.json"
+"""Imitation runs with a behaviour-cloned start: the clone's own evaluation."""
+CHECKPOINT_MAGIC = b"safeil-checkpoint\n"
 
 
 def atomic_write_bytes(path: Path, write: Any) -> None:

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
+from safeil.algos.runs import EVALUATION_FILE
 from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_RESULTS
 from safeil.report.runs import Run, group_runs, read_runs
 from safeil.sweep.campaign import Campaign, Job, load_campaign
-from safeil.sweep.commands import EVALUATION_FILE
 from safeil.sweep.records import read_job_record
 
 REPORT_FILE = "README.md"

@@ -24,10 +24,7 @@ from typing import Any
 
 import numpy as np
 
-PROGRESS_FILE = "progress.csv"
-IMITATION_FILE = "imitation.json"
-CONFIG_FILE = "config.json"
-EVALUATION_FILE = "evaluation.json"
+from safeil.algos.runs import CONFIG_FILE, EVALUATION_FILE, IMITATION_CONFIG_FILE, PROGRESS_FILE
 
 EVALUATION_KEYS = (
     "cost_mean",
@@ -162,7 +159,7 @@ def recipe_suffix(algorithm: str, generator: Mapping[str, Any]) -> str:
 def _run_metadata(directory: Path) -> tuple[str, str, float, int, str | None]:
     """``(algorithm, env_id, cost_limit, seed, data_path)`` from ``imitation.json``, else ``config.json``
     (an expert run, whose ``data_path`` is None)."""
-    imitation_path = directory / IMITATION_FILE
+    imitation_path = directory / IMITATION_CONFIG_FILE
     config_path = directory / CONFIG_FILE
     if imitation_path.is_file():
         data = _read_json(imitation_path)
@@ -185,7 +182,7 @@ def _run_metadata(directory: Path) -> tuple[str, str, float, int, str | None]:
         algorithm = f"{algorithm}{recipe_suffix(str(algorithm), data)}"
         data_path = None
     else:
-        raise FileNotFoundError(f"run directory {directory} has neither {IMITATION_FILE} nor {CONFIG_FILE}")
+        raise FileNotFoundError(f"run directory {directory} has neither {IMITATION_CONFIG_FILE} nor {CONFIG_FILE}")
     env_id = _required(source, "env_id", source_path)
     cost_limit = float(_required(source, "cost_limit", source_path))
     seed = int(_required(source, "seed", source_path))

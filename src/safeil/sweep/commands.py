@@ -16,9 +16,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from safeil.algos.runs import (
+    BEHAVIOR_CLONING_FILE,
+    CONFIG_FILE,
+    EVALUATION_FILE,
+    IMITATION_CONFIG_FILE,
+    PROGRESS_FILE,
+)
+
 DATASET_FILE = "dataset.h5"
 DATASET_RECORD_FILE = "dataset.json"
-EVALUATION_FILE = "evaluation.json"
 POLICY_FILE = "policy.pt"
 RECIPE_FILE = "recipe.json"
 JOB_FILE = "job.json"
@@ -61,13 +68,13 @@ COMMANDS: dict[str, CommandSpec] = {
     for spec in (
         CommandSpec(
             "expert train", ("expert", "train"), {}, {}, "run", takes_cost_limit=True, takes_env=True,
-            record_files=("config.json", "progress.csv"),
+            record_files=(CONFIG_FILE, PROGRESS_FILE),
         ),
         CommandSpec(
             "train", ("train",), {"data": False}, {"data": "--data"}, "run", takes_cost_limit=True,
             takes_env=True,
-            record_files=("config.json", "imitation.json", "progress.csv", "evaluation.json",
-                          "behavior_cloning.json?"),
+            record_files=(CONFIG_FILE, IMITATION_CONFIG_FILE, PROGRESS_FILE, EVALUATION_FILE,
+                          BEHAVIOR_CLONING_FILE + "?"),
             optional_inputs=("data",),
         ),
         CommandSpec(

@@ -15,11 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from safeil.algos.run_lock import LOCK_FILE
-from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, PREVIOUS_CHECKPOINT_FILE, PROGRESS_FILE
+from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, EVALUATION_FILE, PREVIOUS_CHECKPOINT_FILE, PROGRESS_FILE
 from safeil.sweep.campaign import Job
 from safeil.sweep.commands import (
     DATASET_FILE,
-    EVALUATION_FILE,
     JOB_FILE,
     POLICY_FILE,
     RECIPE_FILE,

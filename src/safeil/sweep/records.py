@@ -18,9 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.runs import write_json_atomic
+from safeil.algos.runs import EVALUATION_FILE, write_json_atomic
 from safeil.sweep.campaign import Job
-from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, EVALUATION_FILE, JOB_FILE, POLICY_FILE
+from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE, POLICY_FILE
 from safeil.sweep.jobs import Roots
 
 VOLATILE_JOB_KEY = "run"

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.runs import atomic_write_bytes, write_json_atomic
+from safeil.algos.runs import EVALUATION_FILE, atomic_write_bytes, write_json_atomic
 from safeil.sweep.campaign import Job
-from safeil.sweep.commands import EVALUATION_FILE, LOG_FILE, RECIPE_FILE
+from safeil.sweep.commands import LOG_FILE, RECIPE_FILE
 from safeil.sweep.durations import expected_seconds, logged_steps_and_seconds
 from safeil.sweep.jobs import (
     DONE,
