@@ -82,7 +82,7 @@ def policy_specs(task: str, quick: bool, export_dir: Path) -> list[tuple[str, st
     if not quick:
         from safeil.algos.policy_files import export_portable_policy
 
-        for expert in sorted((REPOSITORY / "experts" / f"{task}-v0").glob("expert-*.pt")):
+        for expert in sorted((REPOSITORY / "src" / "safeil" / "experts" / f"{task}-v0").glob("expert-*.pt")):
             portable = export_portable_policy(expert, export_dir / f"{task}-{expert.stem}.npz")
             specs.append((expert.stem, str(portable)))
     return specs

@@ -1,9 +1,9 @@
-"""Export trained expert runs into ``experts/`` with a manifest of their evaluation and training.
+"""Export trained expert runs into ``src/safeil/experts/`` (package data) with a manifest of their results.
 
 For each run directory: the slim policy file (``safeil expert export``) goes to
 ``experts/<env>/expert-<k>.pt``, k being the run's training seed + 1 (so experts can be shipped one at a
 time), and its training record (``config.json``, ``progress.csv`` and an ``evaluation.json``, so that
-``safeil report experts/<env>/expert-*/`` redraws the curves and table) to ``experts/<env>/expert-<k>/``.
+``safeil report src/safeil/experts/<env>/expert-*/`` redraws the curves and table) to ``experts/<env>/expert-<k>/``.
 The policy is evaluated over ``--episodes`` episodes (mean action, the paper's Table 9 protocol of 100
 episodes), and the manifest records return and cost mean ± std, the fraction of episodes within the cost
 limit, and how the run was trained (config, steps, wall time and the per-phase split from
@@ -47,7 +47,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="finished expert run directories")
     parser.add_argument("--episodes", type=int, default=100, help="evaluation episodes per expert")
-    parser.add_argument("--out", type=Path, default=Path("experts"), help="experts directory")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("src/safeil/experts"),
+        help="experts directory (manifest paths are relative to its parent)",
+    )
     parser.add_argument("--seed", type=int, default=10_000, help="reset seed of the first evaluation episode")
     args = parser.parse_args()
 
@@ -64,7 +69,7 @@ def main() -> int:
         config = json.loads((run / "config.json").read_text())
         record = {
             "name": f"expert-{number}",
-            "file": str(target),
+            "file": str(target.relative_to(args.out.parent)),
             "sha256": hashlib.sha256(target.read_bytes()).hexdigest(),
             "env_id": env_id,
             "algorithm": metadata.algorithm,

@@ -60,10 +60,16 @@ def test_train_errors_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFix
     assert "absent.h5" in capsys.readouterr().err
 
 
-def test_behavior_cloning_initialises_the_generator_once_and_is_recorded(tmp_path: Path) -> None:
+def test_behavior_cloning_initialises_the_generator_once_and_is_recorded(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     data = write_dataset(toy_dataset(4), tmp_path / "toy.h5")
     out = tmp_path / "run"
     assert main(train_arguments(data, out, "--bc-epochs", "200", "--steps", "400")) == 0
+    lines = capsys.readouterr().out.splitlines()
+    # The phases are named, in order, around the epoch lines.
+    assert [line for line in lines if line.endswith("...")] == ["cloning...", "training...", "evaluating..."]
+    assert lines.index("training...") < lines.index(next(line for line in lines if line.startswith("epoch 1/")))
     record = json.loads((out / "behavior_cloning.json").read_text())
     assert record["expert_pairs"] == 4 * 50 and len(record["losses"]) == 200
     assert record["losses"][-1] < record["losses"][0]

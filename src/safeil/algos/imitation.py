@@ -253,8 +253,11 @@ def train_imitation(
     max_epochs: int | None = None,
     tensorboard: bool = True,
     env: Any = None,
+    on_phase: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Train ``config`` in ``run_directory`` (resumable), then evaluate the final policy.
+
+    ``on_phase`` is called with ``"cloning"``, ``"training"`` and ``"evaluating"`` as each phase starts.
 
     Returns:
         The evaluation record written to ``run_directory/evaluation.json``: Cost (mean episode cost
@@ -292,16 +295,25 @@ def train_imitation(
                 raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
             run_directory.mkdir(parents=True, exist_ok=True)
             write_imitation_config(config, run_directory)
+
+        def announce(phase: str) -> None:
+            if on_phase is not None:
+                on_phase(phase)
+
         initialize = None
         if config.behavior_cloning is not None:
             observations, actions = used.state_action_pairs()
 
             def initialize(learner: Learner) -> None:
+                announce("cloning")
                 write_json_atomic(
                     run_directory / BEHAVIOR_CLONING_FILE,
                     initialize_by_behavior_cloning(learner, env, observations, actions, config),
                 )
+                announce("training")
 
+        if initialize is None or resume:  # a fresh run that clones first says so in initialize
+            announce("training")
         learner = train(
             generator,
             run_directory,
@@ -327,6 +339,7 @@ def train_imitation(
             # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
             # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
             # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
+            announce("evaluating")
             stochastic, _ = load_policy(
                 run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
             )

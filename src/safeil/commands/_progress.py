@@ -16,17 +16,32 @@ def epoch_status(metrics: dict[str, float]) -> str:
     )
 
 
+class EpochProgress:
+    """``on_epoch(metrics)`` (advance) and ``phase(name)`` (name the phase: cloning, training, evaluating)."""
+
+    def __init__(self, on_epoch: Callable[[dict[str, float]], None], phase: Callable[[str], None]) -> None:
+        self.on_epoch = on_epoch
+        self.phase = phase
+
+    def __call__(self, metrics: dict[str, float]) -> None:
+        self.on_epoch(metrics)
+
+
 @contextmanager
 def epoch_progress(
     description: str, total_epochs: int, completed: int = 0, enabled: bool = True
-) -> Iterator[Callable[[dict[str, float]], None]]:
-    """Yield an ``on_epoch(metrics)`` callback that advances a progress bar (or prints a line per epoch)."""
+) -> Iterator[EpochProgress]:
+    """Yield an :class:`EpochProgress` that advances a progress bar (or prints a line per epoch) and names
+    the phase the run is in."""
     if not enabled:
 
         def print_line(metrics: dict[str, float]) -> None:
             print(f"epoch {int(metrics['epoch'])}/{total_epochs}  {epoch_status(metrics)}", flush=True)
 
-        yield print_line
+        def print_phase(name: str) -> None:
+            print(f"{name}...", flush=True)
+
+        yield EpochProgress(print_line, print_phase)
         return
     with Progress(
         TextColumn("[bold]{task.description}"),
@@ -41,4 +56,7 @@ def epoch_progress(
         def advance(metrics: dict[str, float]) -> None:
             progress.update(task, completed=int(metrics["epoch"]), status=epoch_status(metrics))
 
-        yield advance
+        def name_phase(name: str) -> None:
+            progress.update(task, description=f"{description} [{name}]")
+
+        yield EpochProgress(advance, name_phase)

@@ -114,7 +114,13 @@ def register(subparsers: Any) -> None:
     )
     build.add_argument("recipe", help="a shipped recipe name (see 'safeil data recipe') or a recipe JSON file")
     build.add_argument("--out", type=Path, required=True, help="dataset file to write")
-    build.add_argument("--experts-root", type=Path, default=Path("."), help="directory the recipe's checkpoints are in")
+    build.add_argument(
+        "--experts-root",
+        type=Path,
+        default=None,
+        help="directory the recipe's checkpoints are relative to (default: the installed package's shipped experts "
+        "for a shipped recipe, the working directory for a recipe file)",
+    )
     build.add_argument("--no-progress", action="store_true", help="no progress bar")
     build.set_defaults(handler=run_build_recipe)
 
@@ -325,13 +331,15 @@ def run_info(args: argparse.Namespace) -> int:
 
 def run_build_recipe(args: argparse.Namespace) -> int:
     from safeil.data.format import write_dataset
-    from safeil.data.recipes import build_recipe, load_recipe
+    from safeil.data.recipes import RECIPES, build_recipe, load_recipe
+    from safeil.data.shipped import SHIPPED_ROOT
 
     recipe = load_recipe(args.recipe)
+    experts_root = args.experts_root or (SHIPPED_ROOT if args.recipe in RECIPES else Path("."))
     with _progress_bar(not args.no_progress) as update:
         dataset = build_recipe(
             recipe,
-            args.experts_root,
+            experts_root,
             on_progress=lambda source, progress: update(
                 source.name, progress.episodes, recipe.max_episodes_per_expert, progress.safe, progress.unsafe
             ),

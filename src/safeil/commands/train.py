@@ -198,7 +198,12 @@ def run(args: argparse.Namespace) -> int:
         enabled=not args.no_progress,
     ) as on_epoch:
         record = train_imitation(
-            config, out, resume=args.resume, on_epoch=on_epoch, tensorboard=not args.no_tensorboard
+            config,
+            out,
+            resume=args.resume,
+            on_epoch=on_epoch,
+            tensorboard=not args.no_tensorboard,
+            on_phase=on_epoch.phase,
         )
     print(f"run directory: {out}")
     if "cost_mean" in record:

@@ -32,8 +32,17 @@ def recipe_for(env_id: str) -> Recipe:
     raise ValueError(f"no shipped expert mixture for {env_id!r}; shipped: {shipped}; pass --data FILE")
 
 
+SHIPPED_ROOT = Path(__file__).resolve().parents[1]
+"""The directory the shipped recipes' expert paths (``experts/<task>/expert-<k>.pt``) are relative to: the
+installed ``safeil`` package, which carries ``experts/`` as package data."""
+
+CACHE_ENVIRONMENT_VARIABLE = "SAFEIL_CACHE_DIR"
+
+
 def cache_directory() -> Path:
-    """``$XDG_CACHE_HOME/safeil``, or ``~/.cache/safeil``."""
+    """``$SAFEIL_CACHE_DIR``, else ``$XDG_CACHE_HOME/safeil``, else ``~/.cache/safeil``."""
+    if os.environ.get(CACHE_ENVIRONMENT_VARIABLE):
+        return Path(os.environ[CACHE_ENVIRONMENT_VARIABLE])
     root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(root) / "safeil"
 
@@ -44,12 +53,18 @@ def cache_path(recipe: Recipe, directory: str | Path | None = None) -> Path:
     return Path(cache_directory() if directory is None else directory) / f"{recipe.name}-{digest}.h5"
 
 
-def default_dataset(env_id: str, experts_root: str | Path = ".", directory: str | Path | None = None) -> Path:
+def missing_experts(recipe: Recipe, experts_root: str | Path = SHIPPED_ROOT) -> list[str]:
+    """The expert files of ``recipe`` that are not under ``experts_root``."""
+    paths = [Path(experts_root) / source.checkpoint for source in recipe.experts]
+    return [str(path) for path in paths if not path.exists()]
+
+
+def default_dataset(env_id: str, experts_root: str | Path = SHIPPED_ROOT, directory: str | Path | None = None) -> Path:
     """Path of the shipped mixture of ``env_id``, building it from the shipped experts if needed.
 
     Args:
         env_id: e.g. ``"PointGoal1-v0"``.
-        experts_root: directory the recipe's expert paths are relative to.
+        experts_root: directory the recipe's expert paths are relative to (default: the installed package).
         directory: cache directory (default :func:`cache_directory`).
 
     Raises:
@@ -67,8 +82,7 @@ def default_dataset(env_id: str, experts_root: str | Path = ".", directory: str 
                 f"{error.problem} (a cached mixture; delete it to rebuild it)", path, error.trajectory
             ) from None
         return path
-    missing = [str(Path(experts_root) / source.checkpoint) for source in recipe.experts]
-    missing = [name for name in missing if not Path(name).exists()]
+    missing = missing_experts(recipe, experts_root)
     if missing:
         raise FileNotFoundError(
             f"the experts of the shipped recipe {recipe.name!r} are missing: {', '.join(missing)}; train them "
