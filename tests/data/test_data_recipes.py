@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -91,3 +92,17 @@ def test_damaged_cached_mixture_is_reported_not_used(tmp_path, monkeypatch):
     with pytest.raises(UnreadableFileError, match="a cached mixture; delete it to rebuild it"):
         safeil.data.shipped.default_dataset("PointGoal1-v0", experts_root=tmp_path)
     assert cached.read_bytes() == b"not an HDF5 file"
+
+
+def test_runs_name_the_shipped_mixture_by_recipe_and_digest_not_by_path(tmp_path, monkeypatch):
+    import safeil.data.shipped as shipped
+
+    monkeypatch.setenv("SAFEIL_CACHE_DIR", str(tmp_path))
+    reference = shipped.shipped_reference("PointGoal1-v0")
+    expected = shipped.cache_path(POINTGOAL1_MIXTURE)
+    assert expected.parent == tmp_path  # the environment variable moves the cache
+    assert reference == "shipped:" + expected.stem and "/" not in reference
+    assert shipped.resolve_dataset(reference, build=False) == expected
+    assert shipped.resolve_dataset("data/mine.h5") == Path("data/mine.h5")
+    with pytest.raises(ValueError, match="another version of the mixture"):
+        shipped.resolve_dataset("shipped:PointGoal1-v0-mixture-000000000000")

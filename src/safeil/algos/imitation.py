@@ -57,7 +57,8 @@ class ImitationConfig:
     algorithm: str
     """One of IMITATION_ALGORITHMS."""
     data_path: str
-    """The expert dataset (``safeil.data`` HDF5 file)."""
+    """The expert dataset: a ``safeil.data`` HDF5 file, or ``shipped:<recipe>-<digest>`` for a shipped mixture
+    (``safeil.data.shipped.resolve_dataset``)."""
     generator: OnPolicyConfig
     """The generator: TRPO (or CPO) with critics and multiplier; its ``cost_limit`` is d0."""
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
@@ -271,11 +272,12 @@ def train_imitation(
     from safeil.algos.onpolicy import train
     from safeil.algos.run_lock import run_directory_lock
     from safeil.data.format import read_dataset
+    from safeil.data.shipped import resolve_dataset
 
     run_directory = Path(run_directory)
     with run_directory_lock(run_directory):
         generator = config.generator
-        dataset = read_dataset(config.data_path)
+        dataset = read_dataset(resolve_dataset(config.data_path))
         env = env if env is not None else make_env(generator.env_id, generator.num_envs)
         observation_dim = int(env.single_observation_space.shape[0])
         action_dim = int(env.single_action_space.shape[0])

@@ -19,6 +19,7 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import finite_float as _finite
 from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.data.shipped import resolve_dataset
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
 from safeil.report.runs import ReportWarning, Run, group_runs, read_runs
@@ -114,7 +115,12 @@ def recorded_dataset(runs: Sequence[Run]) -> Path | None:
     if len(recorded) > 1:
         _warn(f"the runs recorded {len(recorded)} expert datasets; no expert lines (give --expert-data)")
         return None
-    (data_path,) = recorded
+    (recorded_path,) = recorded
+    try:
+        data_path = str(resolve_dataset(recorded_path, build=False))
+    except ValueError as error:
+        _warn(f"{error}; no expert lines (give --expert-data)")
+        return None
     if not Path(data_path).is_file():
         _warn(f"the runs' expert dataset {data_path} is not on this machine; no expert lines (give --expert-data)")
         return None

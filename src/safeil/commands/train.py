@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     from safeil.algos.imitation_recipes import LGAIL_PID_GAINS, imitation_recipe
     from safeil.algos.runs import CONFIG_FILE, load_resume_checkpoint, write_json_atomic
     from safeil.commands._progress import epoch_progress
-    from safeil.data.shipped import default_dataset
+    from safeil.data.shipped import SHIPPED_PREFIX, default_dataset, shipped_reference
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
     from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 
@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         recorded = {
             "algo": config.recipe or config.algorithm,
             "env": generator.env_id,
-            "data": Path(config.data_path),
+            "data": config.data_path if config.data_path.startswith(SHIPPED_PREFIX) else Path(config.data_path),
             "cost_limit": config.cost_limit,
             "cost_margin": generator.cost_margin,
             "seed": generator.seed,
@@ -160,7 +160,9 @@ def run(args: argparse.Namespace) -> int:
         if args.pid_gains is not None and (recipe.algorithm != "lgail" or multiplier_kind != "pid"):
             used = f"--multiplier {multiplier_kind}" if recipe.algorithm == "lgail" else args.algo
             raise ValueError(f"--pid-gains {args.pid_gains}: needs lgail with --multiplier pid, not {used}")
-        data = args.data if args.data is not None else default_dataset(args.env)
+        if args.data is None:
+            default_dataset(args.env)  # built now, on first use, rather than inside the run
+        data = args.data if args.data is not None else shipped_reference(args.env)
         multiplier: dict[str, Any] = {}
         if recipe.algorithm == "lgail" and (args.multiplier is not None or args.pid_gains is not None):
             if multiplier_kind == "gradient":

@@ -91,3 +91,35 @@ def default_dataset(env_id: str, experts_root: str | Path = SHIPPED_ROOT, direct
     print(f"building the {recipe.name} dataset from the shipped experts (first use) -> {path}", file=sys.stderr)
     write_dataset(build_recipe(recipe, experts_root), path)
     return path
+
+
+SHIPPED_PREFIX = "shipped:"
+"""A run's record names the shipped mixture it trained on as ``shipped:<recipe>-<digest>`` (the cache file's
+stem), never by the cache's absolute path, which differs between machines."""
+
+
+def shipped_reference(env_id: str) -> str:
+    """The reference a run records for the shipped mixture of ``env_id`` (built on first use)."""
+    recipe = recipe_for(env_id)
+    return SHIPPED_PREFIX + cache_path(recipe).stem
+
+
+def resolve_dataset(reference: str | Path, build: bool = True) -> Path:
+    """The file of a recorded dataset: a path as is; ``shipped:<recipe>-<digest>`` the cached shipped
+    mixture of that recipe (built when missing, with ``build``; else its cache path, which may not exist).
+
+    Raises:
+        ValueError: for a shipped mixture whose digest is not that of the shipped recipe of today (the run
+            trained on another version of the mixture).
+    """
+    text = str(reference)
+    if not text.startswith(SHIPPED_PREFIX):
+        return Path(text)
+    stem = text.removeprefix(SHIPPED_PREFIX)
+    for recipe in RECIPES.values():
+        if cache_path(recipe).stem == stem:
+            return default_dataset(recipe.env_id) if build else cache_path(recipe)
+    raise ValueError(
+        f"dataset {text!r}: no shipped recipe has that digest (the run trained on another version of the mixture; "
+        f"shipped: {', '.join(SHIPPED_PREFIX + cache_path(recipe).stem for recipe in RECIPES.values())})"
+    )
