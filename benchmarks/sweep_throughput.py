@@ -1,12 +1,12 @@
 """Environment steps per hour of ``safeil sweep`` with one worker and with two (docs/performance.md).
 
-Runs the LGAIL grid of ``benchmarks/campaigns/throughput.toml`` (3e5 steps per run on PointGoal1's shipped
-mixture) twice, each time into fresh roots: ``--jobs 1`` on seeds 0 and 1, one after the other, and
-``--jobs 2`` on seeds 0 to 3, two side by side. Each sweep's wall time (Ray's start and stop included)
-gives its steps per hour; the ratio is the speed-up of two workers over one. The shipped mixture is built
-before the clock starts.
+Runs the LGAIL grid of ``benchmarks/campaigns/throughput.toml`` (3e5 steps per run on PointGoal1's
+shipped mixture) twice, each time into fresh roots: ``--jobs 1`` on N seeds, one after the other, and
+``--jobs 2`` on 2N seeds, two side by side (``--runs-per-worker N``, default 2: seeds 0-1, then 0-3).
+Each sweep's wall time (Ray's start and stop included) gives its steps per hour; the ratio is the
+speed-up of two workers over one. The shipped mixture is built before the clock starts.
 
-    python benchmarks/sweep_throughput.py [--out benchmarks/results/sweep/throughput.json]
+    python benchmarks/sweep_throughput.py [--runs-per-worker 2] [--out benchmarks/results/sweep/throughput.json]
 """
 
 from __future__ import annotations
@@ -52,12 +52,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "sweep" / "throughput.json")
     parser.add_argument("--scratch", type=Path, default=ROOT / "runs" / "throughput", help="where the runs go")
+    parser.add_argument("--runs-per-worker", type=int, default=2, help="runs each worker does in each sweep")
     args = parser.parse_args()
     from safeil.data.shipped import default_dataset
 
     default_dataset("PointGoal1-v0")  # built (or found) before timing
     results = {}
-    for workers, seeds in ((1, [0, 1]), (2, [0, 1, 2, 3])):
+    per_worker = args.runs_per_worker
+    for workers, seeds in ((1, list(range(per_worker))), (2, list(range(2 * per_worker)))):
         seconds = timed_sweep(args.scratch / f"jobs{workers}", workers, seeds)
         steps = STEPS_PER_RUN * len(seeds)
         results[f"jobs{workers}"] = {
