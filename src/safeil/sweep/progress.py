@@ -85,9 +85,10 @@ class SweepDisplay:
             if directory in self.running:
                 text, remaining = self._job_progress(item)
                 parameters = item.job.parameter_map
+                algorithm = parameters.get("algo", item.job.options.get("algo", item.job.command.name))
                 table.add_row(
-                    directory, str(parameters.get("task", "")), str(parameters.get("algo", item.job.command.name)),
-                    str(parameters.get("seed", "")), text, format_minutes(remaining),
+                    directory, str(parameters.get("task", "")), str(algorithm), str(parameters.get("seed", "")),
+                    text, format_minutes(remaining),
                 )  # fmt: skip
             else:
                 remaining = item.expected_s
