@@ -72,9 +72,9 @@ def physics_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) 
     env = safeil_envs.make_vector(f"{task}-v0", num_envs)
     env.reset_batch(seed)
     engine = env.engine  # type: ignore[attr-defined]
-    model, datas, substeps = engine.stepping_model, engine.datas, engine.robot.substeps
+    model, datas, substeps = engine.physics.stepping_model, engine.datas, engine.robot.substeps
     rng = np.random.default_rng(seed)
-    threads = engine.num_threads
+    threads = engine.physics.num_threads
     if engine.spec.gremlins:
         # Hold the gremlins hovering at their weld targets (as in the task, minus the orbit): left at the
         # reset pose they would rest on the floor, a contact-heavier workload than the task's.

@@ -308,10 +308,10 @@ def load_full_state(engine: Any, state: dict[str, Any]) -> None:
         row = int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)])
         data.mocap_pos[row], data.mocap_quat[row] = values["pos"], values["quat"]
     data.time = state["time"]
-    engine._times[0] = state["time"]
+    engine.physics.times[0] = state["time"]
     if "goal_button" in state:
-        engine.goal_button[0] = state["goal_button"]
-        engine.button_timer[0] = state["button_timer"]
+        engine.rules.goal_button[0] = state["goal_button"]
+        engine.rules.timer[0] = state["button_timer"]
     engine._move_goal(0, np.asarray(state["goal_xy"]))
     mujoco.mj_forward(model, data)
     engine.sensordata[0] = data.sensordata
@@ -432,7 +432,7 @@ def evaluate_costs(engine: Any, after: dict[str, Any], button_before: tuple[int,
     tick (spec 1, steps 4-6), hence ``button_before`` = (goal button, timer)."""
     load_full_state(engine, after)
     if button_before is not None:
-        engine.goal_button[0], engine.button_timer[0] = button_before
+        engine.rules.goal_button[0], engine.rules.timer[0] = button_before
     terms, valid, costs = engine.costs_at(engine.sensordata)
     return _cost_dict(terms, valid, costs)
 

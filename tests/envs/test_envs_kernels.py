@@ -1,6 +1,6 @@
 """The compiled paths of the engine against their numpy/bindings references, bit for bit.
 
-The engine steps each world in one compiled call into libmujoco (safeil.envs.engine, compiled physics) and
+The engine steps each world in one compiled call into libmujoco (safeil.envs.physics) and
 bins the lidar in a compiled pass (safeil.envs.lidar._scatter_kernel); both keep a reference path, used
 when numba is missing. Trajectories, observations and every info entry must not depend on which path ran,
 down to the sign of zeros, so these tests compare raw bytes rather than values.
@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-import safeil.envs.engine as engine_module
 import safeil.envs.lidar as lidar_module
+import safeil.envs.physics as physics_module
 from safeil.envs.lidar import LIDAR_BINS, floor_lidar, pseudo_lidar, scatter_readings
 from safeil.envs.vector import SafetyNavVectorEnv
 
 needs_compiled_physics = pytest.mark.skipif(
-    not engine_module.USE_COMPILED_PHYSICS, reason="numba or the bindings' libmujoco is not available"
+    not physics_module.USE_COMPILED_PHYSICS, reason="numba or the bindings' libmujoco is not available"
 )
 needs_lidar_kernel = pytest.mark.skipif(not lidar_module.USE_KERNEL, reason="numba is not installed")
 
@@ -35,7 +35,7 @@ def run_trajectory(robot: str, task: str, level: int, compiled: bool, steps: int
     """Every array a Gymnasium ``step`` returns, for seeded random actions (some out of bounds), with one
     world's velocities poisoned twice so that the physics-error path runs as well."""
     env = SafetyNavVectorEnv(robot, task, level, num_envs=3, num_threads=2)
-    env.engine.compiled_physics = compiled
+    env.engine.physics.compiled = compiled
     observations, _ = env.reset(seed=31)
     arrays = [observations]
     actions = np.random.default_rng(level).uniform(-1.3, 1.3, (steps, 3, env.single_action_space.shape[0]))
@@ -65,7 +65,7 @@ def test_compiled_physics_leaves_the_same_mujoco_state():
     states = []
     for compiled in (True, False):
         env = SafetyNavVectorEnv("Point", "Button", 2, num_envs=2, num_threads=1)
-        env.engine.compiled_physics = compiled
+        env.engine.physics.compiled = compiled
         env.reset(seed=3)
         for action in np.random.default_rng(0).uniform(-1, 1, (30, 2, 2)):
             env.step_batch(action)
@@ -160,7 +160,7 @@ def assembled_lidar(engine, indices: np.ndarray | None = None) -> np.ndarray:
         group_starts=engine._lidar_group_starts,
     )
     if engine.spec.task == "Button":
-        timer = engine.button_timer[select]
+        timer = engine.rules.timer[select]
         lidar[:, :LIDAR_BINS] *= (timer == 0)[:, None]
     return lidar
 
