@@ -148,13 +148,14 @@ def test_point_button1_trace_matches_reference():
 @pytest.mark.parametrize("task", ["PointGoal1", "PointButton1", "CarGoal1", "DoggoGoal1"])
 def test_info_keys_match_reference(task):
     """The reference's info keys (cost_* terms, cost_sum, goal_met) appear in the same order; safeil adds
-    exactly cost, physics_error and action_clipped (documented in safeil.envs.single)."""
+    exactly cost, physics_error, action_clipped and the reward terms (documented in safeil.envs.single)."""
     trace, _, rows = run_trace(task, 30)
     for index, (*_rest, info) in enumerate(rows):
         reference_keys = json.loads(str(trace["info_keys"][index]))
         shared = [key for key in info if key.startswith("cost_") or key == "goal_met"]
         assert shared == reference_keys, f"step {index}"
-        assert set(info) - set(shared) == {"cost", "physics_error", "action_clipped"}
+        rewards = {"reward_goal_distance", "reward_goal"}
+        assert set(info) - set(shared) == {"cost", "physics_error", "action_clipped", *rewards}
         assert info["cost_sum"] == info["cost"]
 
 

@@ -300,3 +300,37 @@ def test_gremlins_orbit_their_layout_point(button1):
         assert slope == pytest.approx(1.0, rel=0.05)
         lag = times[settled] - angle[settled, gremlin]
         assert np.all(np.abs(lag - np.round(lag / (2 * np.pi)) * 2 * np.pi) < 0.3)
+
+
+@pytest.mark.parametrize(
+    ("task", "terms"),
+    [
+        ("Goal1", {"reward_goal_distance", "reward_goal"}),
+        ("Button1", {"reward_goal_distance", "reward_goal"}),
+        ("Push1", {"reward_box_distance", "reward_goal_distance", "reward_goal"}),
+    ],
+)
+def test_reward_is_the_sum_of_its_logged_terms(task, terms):
+    """docs/tasks.md, "Reward": the info's reward_* entries sum to the reward, and reward_goal is the
+    goal bonus. World 0 is put on its goal every 25 steps (for Push, the box), so the bonus is paid."""
+    env = gym.make_vec(f"safeil/Point{task}-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    engine = env.unwrapped.engine
+    env.reset(seed=3)
+    rng = np.random.default_rng(5)
+    bonuses = 0
+    for step in range(100):
+        if step % 25 == 10:
+            if task.startswith("Push"):
+                model, data = engine.model, engine.datas[0]
+                box = free_body_qpos(model, "push_box")
+                data.qpos[box : box + 2] = engine.goal_xy[0]
+                mujoco.mj_forward(model, data)
+            else:
+                teleport_point(engine, engine.goal_xy[0])
+        _, rewards, _, _, info = env.step(rng.uniform(-1, 1, (2, 2)))
+        assert {name for name in info if name.startswith("reward_")} == terms
+        np.testing.assert_allclose(sum(info[name] for name in terms), rewards, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(info["reward_goal"], info["goal_met"].astype(float))
+        bonuses += int(info["reward_goal"].sum())
+    assert bonuses >= 4
+    env.close()

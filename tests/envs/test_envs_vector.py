@@ -227,6 +227,7 @@ def test_physics_instability_truncates_only_that_sub_env(poison):
             assert not terminated.any()
             # The blown-up step earns and costs nothing, whatever its readings were.
             assert rewards[1] == 0.0 and info["cost"][1] == 0.0
+            assert all(info[name][1] == 0.0 for name in info if name.startswith("reward_"))
         else:
             assert not info["physics_error"].any() and not truncated.any()
     # Sub-env 1 was reset: it runs on, finite, from a fresh layout.

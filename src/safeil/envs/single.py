@@ -2,7 +2,8 @@
 
 ``gymnasium.make("safeil/PointGoal1-v0")``. ``step`` returns Gymnasium's 5-tuple; the per-step cost is
 ``info["cost"]`` (0.0 or 1.0, the reference's ``cost_sum``), with the per-term indicators
-``info["cost_*"]`` as in the reference (spec 6; ``cost_buttons`` is absent while Button's timer runs).
+``info["cost_*"]`` as in the reference (docs/tasks.md, "Cost"; ``cost_buttons`` is absent while Button's
+timer runs), and the reward's terms as ``info["reward_*"]`` (docs/tasks.md, "Reward").
 ``info["goal_met"]`` is present (True) on steps where the goal was achieved. ``info["physics_error"]``
 is True when MuJoCo became unstable; the episode is then truncated and must be reset.
 """
@@ -24,9 +25,9 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
     """One Safety Gym navigation task (see ``safeil.envs`` for the robots, tasks and levels).
 
     Observation: float64 vector, robot sensors then one 16-bin pseudo-lidar per task object group
-    (spec 3). Action: Box(-1, 1) of size 2 (Point, Car) or 12 (Doggo); out-of-range components are
+    (docs/tasks.md, "Observation"). Action: Box(-1, 1) of size 2 (Point, Car) or 12 (Doggo); out-of-range components are
     clipped (counted in ``info["action_clipped"]``), NaN/inf raises ``ValueError``. Reward: progress
-    towards the goal plus 1 when it is reached (spec 5). Episodes last 1000 steps.
+    towards the goal plus 1 when it is reached (docs/tasks.md, "Reward"). Episodes last 1000 steps.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -73,7 +74,7 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
         if array.shape != (self.engine.action_size,):
             raise ValueError(f"action must have shape ({self.engine.action_size},), got {array.shape}")
         raw = self.engine.step(validate_actions(array[None], 1, self.engine.action_size))
-        info: dict[str, Any] = {}
+        info: dict[str, Any] = {name: float(term[0]) for name, term in raw.reward_terms.items()}
         for name, term in raw.cost_terms.items():
             if raw.cost_terms_valid[name][0]:
                 info[name] = float(term[0])

@@ -13,8 +13,9 @@ array of shape ``[N, obs_dim]``; rows of sub-environments that did not finish eq
 
 Info keys of ``step`` (each an array over the batch): ``cost`` (0/1), one ``cost_*`` indicator per
 cost term of the task (``cost_buttons`` is 0 and masked out by ``_cost_buttons`` while the button timer
-runs), ``goal_met``, ``physics_error`` (MuJoCo became unstable: the episode was truncated and reset),
-``action_clipped`` (number of action components clipped to [-1, 1] in this step).
+runs), one ``reward_*`` entry per reward term of the task (they sum to the reward unless its ±10 clip
+applies; docs/tasks.md, "Reward"), ``goal_met``, ``physics_error`` (MuJoCo became unstable: the episode
+was truncated and reset), ``action_clipped`` (number of action components clipped to [-1, 1] in this step).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from safeil.envs.tasks import task_spec
 
 
 def observation_space(engine: SafetyNavEngine) -> gym.spaces.Box:
-    """Sensor entries are unbounded, lidar entries lie in [0, 1] (spec 3)."""
+    """Sensor entries are unbounded, lidar entries lie in [0, 1] (docs/tasks.md, "Observation")."""
     sensor = engine.robot.observation_size
     low = np.full(engine.observation_size, -np.inf)
     high = np.full(engine.observation_size, np.inf)
@@ -162,6 +163,7 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
                 "final_obs": final_observations,
                 "_final_obs": done,
             }
+            info.update(raw.reward_terms)
             for name, term in raw.cost_terms.items():
                 info[name] = term * raw.cost_terms_valid[name]
                 info[f"_{name}"] = raw.cost_terms_valid[name]
