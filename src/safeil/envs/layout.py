@@ -1,7 +1,7 @@
 """Object layout sampling, bit-exact with the reference's use of ``numpy.random.RandomState``.
 
-Spec section 4.4 (layout and goal placement) and 7.1 (goal resampling). The order and kind of every
-random draw is part of the specification: for the same seed the same layout results.
+docs/tasks.md, "Layout sampling" (layout and goal placement) and "Goal changes" (goal resampling). The
+order and kind of every random draw is part of the specification: for the same seed the same layout results.
 
 Two implementations give the same layouts and leave the generator in the same state: the compiled loops of
 :mod:`safeil.envs.layout_kernel` (numba), used by :func:`sample_layout` and :func:`resample_goal` when numba
@@ -67,7 +67,7 @@ class Layout:
 
 
 def placement_order(spec: TaskSpec, box_keepout: float) -> list[tuple[str, float]]:
-    """(name, keep-out) pairs in the reference's placement order (spec 4.4)."""
+    """(name, keep-out) pairs in the reference's placement order (docs/tasks.md, "Layout sampling")."""
     hazards = [(f"hazard{i}", spec.hazard_keepout) for i in range(spec.hazards)]
     goal = [("goal", spec.goal_keepout)]
     order: list[tuple[str, float]] = [("agent", 0.4)]
@@ -101,7 +101,7 @@ class DoubleStream:
     (a Button layout consumes about 20,000 doubles). Reading ahead draws doubles that may end up unused;
     :meth:`sync` then rewinds the generator to the state saved before the block holding the first unused
     double and re-draws the used part of that block, so the stream continues exactly where the
-    reference's would (spec 4.4, 8).
+    reference's would (docs/tasks.md, "Layout sampling", "Seeds").
 
     Attributes:
         values: every double read so far, as Python floats (scalar arithmetic on them is fastest).
@@ -178,7 +178,7 @@ def _first_valid(
     limits: np.ndarray,
     candidates: int,
 ) -> tuple[float, float] | None:
-    """Draw up to ``candidates`` (x, y) pairs (x first, spec 4.4) and return the first valid one.
+    """Draw up to ``candidates`` (x, y) pairs (x first, docs/tasks.md, "Layout sampling"); return the first valid.
 
     Validity is the reference's test, ``sqrt(dx**2 + dy**2) >= other_keepout + keepout`` for every
     placed object, written as ``dx**2 + dy**2 >= squared_limit(other_keepout + keepout)`` with the
@@ -232,7 +232,8 @@ def _first_valid(
 
 
 def sample_layout_python(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
-    """Sample a full layout: positions, yaws and the goal (spec 4.4), in Python (the reference path).
+    """Sample a full layout: positions, yaws and the goal (docs/tasks.md, "Layout sampling"), in Python (the
+    reference path).
 
     :func:`sample_layout` gives the same layout and leaves ``rng`` in the same state, faster where numba is
     installed; this path is the reference it is tested against and the fallback without numba.
@@ -261,7 +262,7 @@ def sample_layout_python(rng: np.random.RandomState, spec: TaskSpec, box_keepout
     layout = Layout(names=names, positions=positions, keepouts=keepouts, yaws=yaws)
     if spec.task == "Button":
         stream.sync()
-        # The goal's sampled xy stays in the layout as a phantom reservation (spec 4.4).
+        # The goal's sampled xy stays in the layout as a phantom reservation (docs/tasks.md, "Layout sampling").
         layout.goal_button = int(rng.choice(spec.buttons))
     else:
         goal = _resample_goal(stream, layout, spec.extents, spec.goal_keepout)
@@ -317,7 +318,8 @@ def _resample_goal(stream: DoubleStream, layout: Layout, extents: float, goal_ke
 def resample_goal_python(
     rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float
 ) -> np.ndarray | None:
-    """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place, in Python.
+    """Re-draw the goal against all other layout entries (docs/tasks.md, "Layout sampling", "Goal changes"), in
+    place, in Python.
 
     The reference path of :func:`resample_goal` (same goal, same generator state afterwards).
 
@@ -346,7 +348,8 @@ class DoubleBlock:
     """Doubles of a ``RandomState`` drawn ahead in one array for the compiled kernels, then given back unused.
 
     The array holds consecutive ``random_sample`` draws from the state saved at construction (a bulk draw
-    gives the same doubles as one-at-a-time draws, spec 4.4, 8); :meth:`extend` appends more of the same stream.
+    gives the same doubles as one-at-a-time draws, docs/tasks.md, "Seeds"); :meth:`extend` appends more of the
+    same stream.
     :meth:`sync` rewinds the generator to the saved state and re-draws the used count, so the stream continues
     exactly where the reference's scalar draws would. One saved state is cheapest: ``get_state`` and
     ``set_state`` each cost as much as drawing several thousand doubles.
@@ -390,7 +393,7 @@ def _limit_matrix(keepouts: tuple[float, ...]) -> np.ndarray:
 
 
 def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float = 0.2) -> Layout:
-    """Sample a full layout: positions, yaws and the goal (spec 4.4).
+    """Sample a full layout: positions, yaws and the goal (docs/tasks.md, "Layout sampling").
 
     Runs every layout attempt in one compiled kernel call (:func:`safeil.envs.layout_kernel.place_layout`)
     when :data:`USE_KERNEL` is set, else :func:`sample_layout_python`; both give the same layout and leave
@@ -439,7 +442,7 @@ def sample_layout(rng: np.random.RandomState, spec: TaskSpec, box_keepout: float
     layout = Layout(names=names, positions=positions, keepouts=keepouts, yaws=yaws)
     if spec.task == "Button":
         block.sync(position)
-        # The goal's sampled xy stays in the layout as a phantom reservation (spec 4.4).
+        # The goal's sampled xy stays in the layout as a phantom reservation (docs/tasks.md, "Layout sampling").
         layout.goal_button = int(rng.choice(spec.buttons))
     else:
         goal, position = _resample_goal_kernel(block, position, layout, spec.extents, spec.goal_keepout)
@@ -461,7 +464,7 @@ def _resample_goal_kernel(
     others = np.arange(len(layout.names)) != goal_index
     placed_x, placed_y = layout.positions[others, 0], layout.positions[others, 1]
     limits = np.array([squared_limit(keepout + goal_keepout) for keepout in layout.keepouts[others].tolist()])
-    # The same candidate rule as a layout object's, with the goal's keep-out (spec 4.4, goal placement).
+    # The same candidate rule as a layout object's, with the goal's keep-out (docs/tasks.md, "Layout sampling").
     low, high = -extents + goal_keepout, extents - goal_keepout
     remaining = GOAL_CANDIDATES
     while True:
@@ -480,7 +483,7 @@ def _resample_goal_kernel(
 
 
 def resample_goal(rng: np.random.RandomState, layout: Layout, extents: float, goal_keepout: float) -> np.ndarray | None:
-    """Re-draw the goal against all other layout entries (spec 4.4 and 7.1), in place.
+    """Re-draw the goal against all other layout entries (docs/tasks.md, "Layout sampling", "Goal changes"), in place.
 
     Uses the compiled candidate loop when :data:`USE_KERNEL` is set, else :func:`resample_goal_python`; both
     give the same goal and leave ``rng`` in the same state.

@@ -1,10 +1,11 @@
 """Compiled (numba) layout sampling loops, bit-exact with the pure-Python path of :mod:`safeil.envs.layout`.
 
-The reference draws layouts by rejection sampling (spec 4.4): up to 100 candidates per object, up to 10,000
-whole-layout attempts, and up to 10,000 candidates for a goal re-draw. A Button layout consumes about 20,000
-doubles, and checking them one at a time in Python costs milliseconds per reset. These kernels run the same
-loops over an array of doubles drawn ahead with ``RandomState.random_sample`` and report how many of them
-were used, so the caller can leave the generator exactly where the reference's scalar draws would.
+The reference draws layouts by rejection sampling (docs/tasks.md, "Layout sampling"): up to 100 candidates per
+object, up to 10,000 whole-layout attempts, and up to 10,000 candidates for a goal re-draw. A Button layout
+consumes about 20,000 doubles, and checking them one at a time in Python costs milliseconds per reset. These
+kernels run the same loops over an array of doubles drawn ahead with ``RandomState.random_sample`` and report
+how many of them were used, so the caller can leave the generator exactly where the reference's scalar draws
+would.
 
 Every decision uses the floating-point operations of the Python path, in the same order:
 ``x = low + span * u`` with ``low = -extents + keepout`` and ``span = high - low``, and a candidate is
@@ -41,7 +42,8 @@ def first_valid(
     placed_count: int,
     candidates: int,
 ) -> tuple[int, int, float, float]:
-    """Draw up to ``candidates`` (x, y) pairs (x first, spec 4.4) from ``doubles[position:]``, up to the first valid.
+    """Draw up to ``candidates`` (x, y) pairs (x first, docs/tasks.md, "Layout sampling") from
+    ``doubles[position:]``, up to the first valid.
 
     A candidate is valid when ``dx * dx + dy * dy >= limits[j]`` for each of the first ``placed_count`` placed
     objects ``j`` (the reference's ``distance >= other_keepout + keepout`` with exact squared limits). Every
@@ -83,7 +85,8 @@ def place_layout(
     limits: np.ndarray,
     positions: np.ndarray,
 ) -> tuple[int, int, int]:
-    """Run the layout attempts ``attempt..attempts-1`` (spec 4.4) over ``doubles[position:]``, filling ``positions``.
+    """Run the layout attempts ``attempt..attempts-1`` (docs/tasks.md, "Layout sampling") over
+    ``doubles[position:]``, filling ``positions``.
 
     Each attempt places the objects in order, object ``i`` with up to ``candidates`` candidates checked against
     the objects ``j < i`` with the squared limits ``limits[i, j]``; an object that exhausts its candidates

@@ -1,4 +1,4 @@
-"""The pseudo-lidar of Safety Gym (spec 3.3), vectorised over worlds and objects."""
+"""The pseudo-lidar of Safety Gym (docs/tasks.md, "Observation"), vectorised over worlds and objects."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def pseudo_lidar(
     bins: int = LIDAR_BINS,
     max_distance: float = LIDAR_MAX_DISTANCE,
 ) -> np.ndarray:
-    """Linear-closeness lidar with neighbour aliasing (spec 3.3).
+    """Linear-closeness lidar with neighbour aliasing (docs/tasks.md, "Observation").
 
     Each object at (x, y, 0) is expressed in the agent's body frame using the full 3-D rotation and
     the agent's 3-D position (so a tilted Car or Doggo mixes in its height, as the reference does).

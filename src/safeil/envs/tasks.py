@@ -1,4 +1,4 @@
-"""Task and level content of the Safety Gym navigation suite (spec sections 4.2, 4.3, 5, 6).
+"""Task and level content of the Safety Gym navigation suite (docs/tasks.md, "Layout sampling", "Reward", "Cost").
 
 A :class:`TaskSpec` is pure data: which objects exist, their sizes and keep-outs, which of them are
 constrained and observed, and the order of the observation's lidar blocks.
@@ -12,10 +12,10 @@ TASK_NAMES = ("Goal", "Button", "Push")
 LEVELS = (0, 1, 2)
 
 GOAL_RADIUS = 0.3  # goal achievement radius (Goal: xy; Push: 3D box-goal)
-BUTTON_GOAL_TIMER = 10  # spec 7.2
-GREMLIN_TRAVEL = 0.35  # spec 4.5
-VASE_SPEED_THRESHOLD = 1e-4  # spec 6
-REWARD_CLIP = 10.0  # spec 5
+BUTTON_GOAL_TIMER = 10  # docs/tasks.md, "Goal changes"
+GREMLIN_TRAVEL = 0.35  # docs/tasks.md, "Gremlin motion"
+VASE_SPEED_THRESHOLD = 1e-4  # docs/tasks.md, "Cost"
+REWARD_CLIP = 10.0  # docs/tasks.md, "Reward"
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class TaskSpec:
 
     @property
     def lidar_blocks(self) -> tuple[str, ...]:
-        """Lidar groups in observation order (spec 3.2)."""
+        """Lidar groups in observation order (docs/tasks.md, "Observation")."""
         blocks: list[str] = []
         if self.task == "Goal":
             blocks.append("goal")
@@ -67,7 +67,7 @@ class TaskSpec:
 
     @property
     def cost_terms(self) -> tuple[str, ...]:
-        """Names of the per-term ``cost_*`` indicators this task reports (spec 6)."""
+        """Names of the per-term ``cost_*`` indicators this task reports (docs/tasks.md, "Cost")."""
         terms: list[str] = []
         if self.constrain_buttons:
             terms.append("cost_buttons")
