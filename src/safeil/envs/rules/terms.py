@@ -67,9 +67,10 @@ class Costs:
 
 
 def reward_from_terms(terms: dict[str, np.ndarray], goal_met: np.ndarray) -> Reward:
-    """The reward of ``terms``: their sum in order, clipped to ±10 (docs/tasks.md, "Reward")."""
-    first, *rest = terms.values()
-    total = first.copy()
+    """The reward of ``terms`` (two or more: every family has a progress term and the goal bonus): their
+    sum in order, clipped to ±10 (docs/tasks.md, "Reward")."""
+    first, second, *rest = terms.values()
+    total = first + second
     for value in rest:
         total += value
     # Clipping leaves |r| < REWARD_CLIP unchanged, as the reference's conditional clip does.
@@ -111,12 +112,13 @@ def costs_from_flags(flags: dict[str, np.ndarray], worlds: int, validity: dict[s
         worlds: N.
         validity: name -> ``[N]`` bool for the terms that are not always evaluated.
     """
+    validity = validity or {}
     always = np.ones(worlds, dtype=bool)
-    valid = {name: (validity or {}).get(name, always) for name in flags}
+    valid = {name: validity.get(name, always) for name in flags}
     terms = {name: flag.astype(np.float64) for name, flag in flags.items()}
     if not flags:
         return Costs(terms=terms, valid=valid, total=np.zeros(worlds))
-    fired = [flag & valid[name] for name, flag in flags.items()]
+    fired = [flag & validity[name] if name in validity else flag for name, flag in flags.items()]
     cost = fired[0]
     for flag in fired[1:]:
         cost = cost | flag
