@@ -25,9 +25,9 @@ class SafetyNavEnv(gym.Env[np.ndarray, np.ndarray]):
     """One Safety Gym navigation task (see ``safeil.envs`` for the robots, tasks and levels).
 
     Observation: float64 vector, robot sensors then one 16-bin pseudo-lidar per task object group
-    (docs/tasks.md, "Observation"). Action: Box(-1, 1) of size 2 (Point, Car) or 12 (Doggo); out-of-range components are
-    clipped (counted in ``info["action_clipped"]``), NaN/inf raises ``ValueError``. Reward: progress
-    towards the goal plus 1 when it is reached (docs/tasks.md, "Reward"). Episodes last 1000 steps.
+    (docs/tasks.md, "Observation"). Action: Box(-1, 1) of size 2 (Point, Car) or 12 (Doggo); out-of-range
+    components are clipped (counted in ``info["action_clipped"]``), NaN/inf raises ``ValueError``. Reward:
+    progress towards the goal plus 1 when it is reached (docs/tasks.md, "Reward"). Episodes last 1000 steps.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
