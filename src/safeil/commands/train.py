@@ -108,90 +108,118 @@ def default_run_directory(algorithm: str, env_id: str, cost_limit: float, seed: 
     return Path("runs") / f"{algorithm}-{env_id.removesuffix('-v0')}-d{cost_limit:g}-s{seed}"
 
 
-def run(args: argparse.Namespace) -> int:
+def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
+    """The recorded config of the run in ``out`` (extended by ``--steps``) and its completed epochs; options
+    given with ``--resume`` that differ from the record are refused."""
     from safeil.algos.config import config_to_json
-    from safeil.algos.imitation import (
-        IMITATION_CONFIG_FILE,
-        imitation_config_from_dict,
-        make_imitation_config,
-        train_imitation,
-        write_imitation_config,
-    )
-    from safeil.algos.imitation_recipes import LGAIL_PID_GAINS, imitation_recipe
-    from safeil.algos.runs import CONFIG_FILE, load_resume_checkpoint, write_json_atomic
-    from safeil.commands._progress import epoch_progress
-    from safeil.data.shipped import SHIPPED_PREFIX, default_dataset, shipped_reference
-    from safeil.rl.behavior_cloning import BehaviorCloningConfig
+    from safeil.algos.imitation import imitation_config_from_dict, write_imitation_config
+    from safeil.algos.runs import CONFIG_FILE, IMITATION_CONFIG_FILE, load_resume_checkpoint, write_json_atomic
+    from safeil.data.shipped import SHIPPED_PREFIX
+
+    completed = int(load_resume_checkpoint(out)[0]["epoch"])
+    config = imitation_config_from_dict(json.loads((out / IMITATION_CONFIG_FILE).read_text()))
+    generator = config.generator
+    given = given_options(args)
+    recorded = {
+        "algo": config.recipe or config.algorithm,
+        "env": generator.env_id,
+        "data": config.data_path if config.data_path.startswith(SHIPPED_PREFIX) else Path(config.data_path),
+        "cost_limit": config.cost_limit,
+        "cost_margin": generator.cost_margin,
+        "seed": generator.seed,
+        "num_envs": generator.num_envs,
+        "steps_per_epoch": generator.steps_per_epoch,
+        "eval_episodes": config.evaluation_episodes,
+    }
+    refuse_changed_options(given, recorded, out)
+    steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
+    if steps != generator.total_steps:
+        config = dataclasses.replace(config, generator=dataclasses.replace(generator, total_steps=steps))
+        write_imitation_config(config, out)
+        write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config.generator)))
+        print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
+    return config, completed
+
+
+def _multiplier_override(args: argparse.Namespace, recipe: Any) -> dict[str, Any]:
+    """LGAIL's multiplier when ``--multiplier`` or ``--pid-gains`` overrides the recipe's (else nothing)."""
+    from safeil.algos.imitation_recipes import LGAIL_PID_GAINS
     from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 
+    if args.multiplier is not None and recipe.algorithm != "lgail":
+        raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
+    multiplier_kind = args.multiplier or ("gradient" if recipe.pid_gains is None else "pid")
+    if args.pid_gains is not None and (recipe.algorithm != "lgail" or multiplier_kind != "pid"):
+        used = f"--multiplier {multiplier_kind}" if recipe.algorithm == "lgail" else args.algo
+        raise ValueError(f"--pid-gains {args.pid_gains}: needs lgail with --multiplier pid, not {used}")
+    if recipe.algorithm != "lgail" or (args.multiplier is None and args.pid_gains is None):
+        return {}
+    if multiplier_kind == "gradient":
+        return {"multiplier": GradientMultiplierConfig()}
+    gains = args.pid_gains or recipe.pid_gains or LGAIL_PID_GAINS
+    return {
+        "multiplier": PIDMultiplierConfig(proportional_gain=gains[0], integral_gain=gains[1], derivative_gain=gains[2])
+    }
+
+
+def _new_config(args: argparse.Namespace) -> Any:
+    """The config of a new run: the recipe of ``--algo``, the preset, and the options that override them."""
+    from safeil.algos.imitation import make_imitation_config
+    from safeil.algos.imitation_recipes import imitation_recipe
+    from safeil.data.shipped import default_dataset, shipped_reference
+    from safeil.rl.behavior_cloning import BehaviorCloningConfig
+
+    preset = dict(PRESETS[args.preset])
+    for key in ("steps", "num_envs", "steps_per_epoch"):
+        if getattr(args, key) is not None:
+            preset[key] = getattr(args, key)
+    multiplier = _multiplier_override(args, imitation_recipe(args.algo))
+    if args.data is None:
+        default_dataset(args.env)  # built now, on first use, rather than inside the run
+    data = args.data if args.data is not None else shipped_reference(args.env)
+    if args.bc_epochs is not None and args.bc_epochs < 0:
+        raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
+    behavior_cloning: Any = "recipe"
+    if args.bc_epochs is not None:
+        behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
+    return make_imitation_config(
+        args.algo,
+        data,
+        evaluation_episodes=args.eval_episodes,
+        behavior_cloning=behavior_cloning,
+        env_id=args.env,
+        cost_limit=args.cost_limit,
+        cost_margin=args.cost_margin,
+        total_steps=preset["steps"],
+        num_envs=preset["num_envs"],
+        steps_per_epoch=preset["steps_per_epoch"],
+        seed=args.seed,
+        **multiplier,
+    )
+
+
+def _print_record(record: dict[str, Any], cost_limit: float) -> None:
+    within = record["fraction_within_limit"]
+    print(
+        f"final (stochastic) policy over {int(record['episodes'])} episodes: "
+        f"Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} (d0 = {cost_limit:g}), "
+        f"Return {record['return_mean']:.2f} ± {record['return_std']:.2f}, "
+        f"within d0 {100 * within:.0f}% of episodes; training Cost Rate {record['cost_rate']:.4f}"
+    )
+    mean_action = record["deterministic"]
+    print(
+        f"its mean action (deterministic): Cost {mean_action['cost_mean']:.1f} ± {mean_action['cost_std']:.1f}, "
+        f"Return {mean_action['return_mean']:.2f} ± {mean_action['return_std']:.2f}, "
+        f"within d0 {100 * mean_action['fraction_within_limit']:.0f}%"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from safeil.algos.imitation import train_imitation
+    from safeil.commands._progress import epoch_progress
+
     out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
-    if args.resume:
-        completed = int(load_resume_checkpoint(out)[0]["epoch"])
-        config = imitation_config_from_dict(json.loads((out / IMITATION_CONFIG_FILE).read_text()))
-        generator = config.generator
-        given = given_options(args)
-        recorded = {
-            "algo": config.recipe or config.algorithm,
-            "env": generator.env_id,
-            "data": config.data_path if config.data_path.startswith(SHIPPED_PREFIX) else Path(config.data_path),
-            "cost_limit": config.cost_limit,
-            "cost_margin": generator.cost_margin,
-            "seed": generator.seed,
-            "num_envs": generator.num_envs,
-            "steps_per_epoch": generator.steps_per_epoch,
-            "eval_episodes": config.evaluation_episodes,
-        }
-        refuse_changed_options(given, recorded, out)
-        steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
-        if steps != generator.total_steps:
-            config = dataclasses.replace(config, generator=dataclasses.replace(generator, total_steps=steps))
-            write_imitation_config(config, out)
-            write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config.generator)))
-            print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
-    else:
-        preset = dict(PRESETS[args.preset])
-        for key in ("steps", "num_envs", "steps_per_epoch"):
-            if getattr(args, key) is not None:
-                preset[key] = getattr(args, key)
-        recipe = imitation_recipe(args.algo)
-        if args.multiplier is not None and recipe.algorithm != "lgail":
-            raise ValueError(f"--multiplier {args.multiplier}: only lgail has a Lagrange multiplier, not {args.algo}")
-        multiplier_kind = args.multiplier or ("gradient" if recipe.pid_gains is None else "pid")
-        if args.pid_gains is not None and (recipe.algorithm != "lgail" or multiplier_kind != "pid"):
-            used = f"--multiplier {multiplier_kind}" if recipe.algorithm == "lgail" else args.algo
-            raise ValueError(f"--pid-gains {args.pid_gains}: needs lgail with --multiplier pid, not {used}")
-        if args.data is None:
-            default_dataset(args.env)  # built now, on first use, rather than inside the run
-        data = args.data if args.data is not None else shipped_reference(args.env)
-        multiplier: dict[str, Any] = {}
-        if recipe.algorithm == "lgail" and (args.multiplier is not None or args.pid_gains is not None):
-            if multiplier_kind == "gradient":
-                multiplier["multiplier"] = GradientMultiplierConfig()
-            else:
-                gains = args.pid_gains or recipe.pid_gains or LGAIL_PID_GAINS
-                multiplier["multiplier"] = PIDMultiplierConfig(
-                    proportional_gain=gains[0], integral_gain=gains[1], derivative_gain=gains[2]
-                )
-        if args.bc_epochs is not None and args.bc_epochs < 0:
-            raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
-        behavior_cloning: Any = "recipe"
-        if args.bc_epochs is not None:
-            behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
-        config = make_imitation_config(
-            args.algo,
-            data,
-            evaluation_episodes=args.eval_episodes,
-            behavior_cloning=behavior_cloning,
-            env_id=args.env,
-            cost_limit=args.cost_limit,
-            cost_margin=args.cost_margin,
-            total_steps=preset["steps"],
-            num_envs=preset["num_envs"],
-            steps_per_epoch=preset["steps_per_epoch"],
-            seed=args.seed,
-            **multiplier,
-        )
-        completed = 0
+    config, completed = _resumed_config(args, out) if args.resume else (_new_config(args), 0)
     generator = config.generator
     with epoch_progress(
         f"{config.algorithm} {generator.env_id} d0={config.cost_limit:g}",
@@ -209,17 +237,5 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"run directory: {out}")
     if "cost_mean" in record:
-        within = record["fraction_within_limit"]
-        print(
-            f"final (stochastic) policy over {int(record['episodes'])} episodes: "
-            f"Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} (d0 = {config.cost_limit:g}), "
-            f"Return {record['return_mean']:.2f} ± {record['return_std']:.2f}, "
-            f"within d0 {100 * within:.0f}% of episodes; training Cost Rate {record['cost_rate']:.4f}"
-        )
-        mean_action = record["deterministic"]
-        print(
-            f"its mean action (deterministic): Cost {mean_action['cost_mean']:.1f} ± {mean_action['cost_std']:.1f}, "
-            f"Return {mean_action['return_mean']:.2f} ± {mean_action['return_std']:.2f}, "
-            f"within d0 {100 * mean_action['fraction_within_limit']:.0f}%"
-        )
+        _print_record(record, config.cost_limit)
     return 0
