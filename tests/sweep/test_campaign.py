@@ -131,7 +131,7 @@ def test_a_data_build_job_writes_its_recipe_from_its_options_and_experts() -> No
     assert (
         command_line(job, Roots(Path("r"), Path("c")), {"experts": ["a", "b"]})
         == (
-            "data build mixtures/CarGoal1-v0/d25.5/recipe.json --experts-root . "
+            "data build-recipe mixtures/CarGoal1-v0/d25.5/recipe.json --experts-root . "
             "--out mixtures/CarGoal1-v0/d25.5/dataset.h5 --no-progress"
         ).split()
     )
@@ -240,3 +240,26 @@ def test_the_paper_campaign_expands() -> None:
     tasks = {job.parameter_map["task"] for job in paper.jobs}
     assert {"PointGoal1-v0", "PointButton1-v0", "CarGoal1-v0", "CarButton1-v0", "DoggoGoal1-v0",
             "DoggoButton1-v0", "PointGoal2-v0", "PointButton2-v0"} <= tasks  # fmt: skip
+
+
+def test_every_command_line_parses_with_safeils_own_parser(tmp_path: Path) -> None:
+    from safeil.cli import build_parser
+    from safeil.sweep.commands import COMMANDS
+
+    document = json.loads(json.dumps(DOCUMENT))
+    document["grids"]["unsafe"] = {"command": "data select", "matrix": {"task": ["PointGoal1-v0"]},
+                                   "options": {"above": "{cost_limit}"}, "inputs": {"dataset": "mixtures"}}  # fmt: skip
+    document["grids"]["merged"] = {"command": "data merge", "matrix": {"task": ["PointGoal1-v0"]},
+                                   "inputs": {"datasets": "first-expert"}}  # fmt: skip
+    document["grids"]["held-out"] = {"command": "eval", "matrix": {"task": ["PointGoal1-v0"], "seed": [0]},
+                                     "options": {"episodes": 100, "seed": 20_000, "stochastic": True},
+                                     "inputs": {"run": "experts"}}  # fmt: skip
+    loaded = campaign(document)
+    assert {job.command.name for job in loaded.jobs} == set(COMMANDS)
+    roots = Roots(tmp_path / "r", tmp_path / "c")
+    parser = build_parser()
+    for job in loaded.jobs:
+        inputs = {role: [f"{directory}/input" for directory in directories] for role, directories in job.inputs.items()}
+        words = command_line(job, roots, inputs)
+        parsed = parser.parse_args(words)  # argparse exits (SystemExit) on a word it does not know
+        assert callable(parsed.handler), words

@@ -25,12 +25,21 @@ def register(subparsers: Any) -> None:
     )
     commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")
     commands.required = True
-    formatter = HelpFormatter
+    _register_collect(commands)
+    _register_merge(commands)
+    _register_select(commands)
+    _register_info(commands)
+    _register_build(commands)
+    _register_recipe(commands)
+    _register_export(commands)
+    _register_importer(commands)
 
+
+def _register_collect(commands: Any) -> None:
     collect = commands.add_parser(
         "collect",
         help="sample an expert until it gave the requested numbers of safe and unsafe trajectories",
-        formatter_class=formatter,
+        formatter_class=HelpFormatter,
     )
     collect.add_argument("--expert", type=Path, required=True, help="expert run directory or checkpoint file")
     collect.add_argument("--name", default=None, help="expert name recorded per trajectory (default: --expert's name)")
@@ -63,10 +72,12 @@ def register(subparsers: Any) -> None:
     collect.add_argument("--no-progress", action="store_true", help="no progress bar")
     collect.set_defaults(handler=run_collect)
 
+
+def _register_merge(commands: Any) -> None:
     merge = commands.add_parser(
         "merge",
         help="merge datasets of one environment (e.g. 3 experts -> the 45-trajectory mixture), keeping provenance",
-        formatter_class=formatter,
+        formatter_class=HelpFormatter,
     )
     merge.add_argument("inputs", type=Path, nargs="+", help="dataset files to merge, in order")
     merge.add_argument("--out", type=Path, required=True, help="merged dataset file to write")
@@ -75,6 +86,8 @@ def register(subparsers: Any) -> None:
     )
     merge.set_defaults(handler=run_merge)
 
+
+def _register_select(commands: Any) -> None:
     select = commands.add_parser(
         "select",
         help="keep the trajectories whose recorded episode cost lies in a range (e.g. the unsafe ones)",
@@ -82,7 +95,7 @@ def register(subparsers: Any) -> None:
             "Write the trajectories of FILE whose recorded episode cost c satisfies --above < c <= --at-most. "
             "'--above 25' on the PointGoal1 mixture gives the paper's Fig. 4 data: its 15 unsafe trajectories."
         ),
-        formatter_class=formatter,
+        formatter_class=HelpFormatter,
     )
     select.add_argument("file", type=Path, help="dataset file to select from")
     select.add_argument("--above", type=_limit, default=None, help="keep episode costs strictly above this")
@@ -93,10 +106,12 @@ def register(subparsers: Any) -> None:
     )
     select.set_defaults(handler=run_select)
 
+
+def _register_info(commands: Any) -> None:
     info = commands.add_parser(
         "info",
         help="summarise a dataset: counts, return and cost per trajectory, cost histogram",
-        formatter_class=formatter,
+        formatter_class=HelpFormatter,
     )
     info.add_argument("file", type=Path, help="dataset file")
     info.add_argument(
@@ -109,8 +124,10 @@ def register(subparsers: Any) -> None:
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
     info.set_defaults(handler=run_info)
 
+
+def _register_build(commands: Any) -> None:
     build = commands.add_parser(
-        "build-recipe", help="regenerate a mixture dataset from a recipe and its experts", formatter_class=formatter
+        "build-recipe", help="regenerate a mixture dataset from a recipe and its experts", formatter_class=HelpFormatter
     )
     build.add_argument("recipe", help="a shipped recipe name (see 'safeil data recipe') or a recipe JSON file")
     build.add_argument("--out", type=Path, required=True, help="dataset file to write")
@@ -124,14 +141,18 @@ def register(subparsers: Any) -> None:
     build.add_argument("--no-progress", action="store_true", help="no progress bar")
     build.set_defaults(handler=run_build_recipe)
 
+
+def _register_recipe(commands: Any) -> None:
     recipe = commands.add_parser(
-        "recipe", help="list the shipped recipes, or print one as JSON", formatter_class=formatter
+        "recipe", help="list the shipped recipes, or print one as JSON", formatter_class=HelpFormatter
     )
     recipe.add_argument("name", nargs="?", default=None, help="recipe to print (default: list them)")
     recipe.set_defaults(handler=run_recipe)
 
+
+def _register_export(commands: Any) -> None:
     export = commands.add_parser(
-        "export-minari", help="export a dataset to Minari (costs in infos['cost'])", formatter_class=formatter
+        "export-minari", help="export a dataset to Minari (costs in infos['cost'])", formatter_class=HelpFormatter
     )
     export.add_argument("file", type=Path, help="dataset file")
     export.add_argument("--dataset-id", required=True, help="Minari id, e.g. safeil/PointGoal1/mixture-v0")
@@ -144,7 +165,9 @@ def register(subparsers: Any) -> None:
     export.add_argument("--author", default="safeil", help="author recorded in the Minari metadata")
     export.set_defaults(handler=run_export_minari)
 
-    importer = commands.add_parser("import-minari", help="import a local Minari dataset", formatter_class=formatter)
+
+def _register_importer(commands: Any) -> None:
+    importer = commands.add_parser("import-minari", help="import a local Minari dataset", formatter_class=HelpFormatter)
     importer.add_argument("dataset_id", help="Minari dataset id")
     importer.add_argument("--out", type=Path, required=True, help="dataset file to write")
     importer.add_argument(

@@ -78,7 +78,7 @@ COMMANDS: dict[str, CommandSpec] = {
             optional_inputs=("data",),
         ),
         CommandSpec(
-            "data build", ("data", "build"), {"experts": True}, {}, "dataset", takes_cost_limit=True,
+            "data build", ("data", "build-recipe"), {"experts": True}, {}, "dataset", takes_cost_limit=True,
             takes_env=False,
         ),
         CommandSpec(
