@@ -234,9 +234,17 @@ def test_states_and_expected_durations_follow_the_files(tmp_path: Path) -> None:
     assert job_state(fresh, roots) == FINISHED
 
 
-def test_the_paper_campaign_expands() -> None:
+def test_the_paper_campaign_expands_into_command_lines_safeil_accepts(tmp_path: Path) -> None:
+    from safeil.cli import build_parser
+
     paper = load_campaign(PAPER)
     assert len(paper.jobs) > 100
+    parser, roots = build_parser(), Roots(tmp_path / "r", tmp_path / "c")
+    for job in paper.jobs:
+        inputs = {role: [f"{directory}/input" for directory in directories] for role, directories in job.inputs.items()}
+        parser.parse_args(command_line(job, roots, inputs))
+        if job.command.name == "data build":
+            Recipe.from_dict(recipe_document(job, inputs["experts"]))  # its recipe is valid
     tasks = {job.parameter_map["task"] for job in paper.jobs}
     assert {"PointGoal1-v0", "PointButton1-v0", "CarGoal1-v0", "CarButton1-v0", "DoggoGoal1-v0",
             "DoggoButton1-v0", "PointGoal2-v0", "PointButton2-v0"} <= tasks  # fmt: skip
