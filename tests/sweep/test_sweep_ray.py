@@ -195,7 +195,8 @@ def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: P
 
 def test_a_two_node_cluster_runs_jobs_on_both_nodes(tmp_path: Path) -> None:
     ray_binary = Path(sys.executable).with_name("ray")
-    temporary = Path(tempfile.mkdtemp(prefix="ray", dir="/tmp"))  # short: Ray's socket paths are limited
+    # Not pytest's deep tmp_path: Ray's socket paths must stay short.
+    temporary = Path(tempfile.mkdtemp(prefix="ray"))
     port = str(random.randrange(20_000, 40_000))
     environment = {**os.environ, "RAY_worker_niceness": "0"}
     head = subprocess.Popen([str(ray_binary), "start", "--head", "--port", port, "--num-cpus", "1", "--block",
