@@ -38,6 +38,7 @@ from typing import Any, BinaryIO
 import h5py
 import numpy as np
 
+from safeil._processes import process_alive
 from safeil.data.dataset import ARRAY_DTYPES, ARRAY_NAMES, ExpertDataset, Trajectory, box_space
 from safeil.data.errors import (
     ChecksumError,
@@ -219,20 +220,10 @@ def remove_stale_partials(path: Path) -> list[Path]:
     removed = []
     for candidate in path.parent.glob(f"{partial_prefix(path)}*"):
         owner = candidate.name[len(partial_prefix(path)) :].split("-", 1)[0]
-        if owner.isdigit() and not _process_alive(int(owner)) and not candidate.is_symlink():
+        if owner.isdigit() and not process_alive(int(owner)) and not candidate.is_symlink():
             candidate.unlink(missing_ok=True)
             removed.append(candidate)
     return removed
-
-
-def _process_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def read_dataset(path: str | Path) -> ExpertDataset:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from safeil._processes import process_alive
 from safeil.algos.run_lock import LOCK_FILE
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, EVALUATION_FILE, PREVIOUS_CHECKPOINT_FILE, PROGRESS_FILE
 from safeil.sweep.campaign import Job
@@ -89,21 +90,9 @@ def running_here(job: Job, roots: Roots) -> bool:
             text = (directory / name).read_text().split()
         except OSError:
             continue
-        if text and text[0].isdigit() and _alive(int(text[0])):
+        if text and text[0].isdigit() and int(text[0]) != os.getpid() and process_alive(int(text[0])):
             return True
     return False
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def job_state(job: Job, roots: Roots) -> str:
