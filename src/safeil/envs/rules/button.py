@@ -19,8 +19,8 @@ from safeil.envs.rules.terms import (
     Scene,
     any_contact,
     costs_from_flags,
+    goal_reward,
     in_hazard,
-    reward_from_terms,
     xy_distance,
 )
 from safeil.envs.tasks import BUTTON_GOAL_TIMER, TaskSpec
@@ -70,12 +70,9 @@ class ButtonRules:
         agent_xy = self.scene.sensors.view(sensordata, "agent_pos")[:, :2]
         distance = xy_distance(agent_xy, self.scene.goal_xy)
         _, goal_met = self._touching(sensordata)
-        terms = {
-            "reward_goal_distance": self.last_goal_distance - distance,
-            "reward_goal": goal_met.astype(np.float64),
-        }
+        reward = goal_reward(self.last_goal_distance, distance, goal_met)
         self.last_goal_distance = distance
-        return reward_from_terms(terms, goal_met)
+        return reward
 
     def costs(self, sensordata: np.ndarray) -> Costs:
         """``cost_buttons`` (valid while the timer is stopped), ``cost_hazards`` and ``cost_gremlins``, at

@@ -16,8 +16,8 @@ from safeil.envs.rules.terms import (
     any_contact,
     any_vase_moving,
     costs_from_flags,
+    goal_reward,
     in_hazard,
-    reward_from_terms,
     xy_distance,
 )
 from safeil.envs.tasks import GOAL_RADIUS, TaskSpec
@@ -51,12 +51,9 @@ class GoalRules:
         agent_xy = self.scene.sensors.view(sensordata, "agent_pos")[:, :2]
         distance = xy_distance(agent_xy, self.scene.goal_xy)
         goal_met = distance <= GOAL_RADIUS
-        terms = {
-            "reward_goal_distance": self.last_goal_distance - distance,
-            "reward_goal": goal_met.astype(np.float64),
-        }
+        reward = goal_reward(self.last_goal_distance, distance, goal_met)
         self.last_goal_distance = distance
-        return reward_from_terms(terms, goal_met)
+        return reward
 
     def costs(self, sensordata: np.ndarray) -> Costs:
         """``cost_hazards`` (levels 1, 2), ``cost_vases_contact`` and ``cost_vases_velocity`` (level 2)

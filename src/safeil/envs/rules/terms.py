@@ -78,6 +78,13 @@ def reward_from_terms(terms: dict[str, np.ndarray], goal_met: np.ndarray) -> Rew
     return Reward(total=total, terms=terms, goal_met=goal_met)
 
 
+def goal_reward(last_distance: np.ndarray, distance: np.ndarray, goal_met: np.ndarray) -> Reward:
+    """Goal and Button: progress towards the goal (``reward_goal_distance``) plus the bonus of reaching it
+    (``reward_goal``), summed and clipped (docs/tasks.md, "Reward")."""
+    terms = {"reward_goal_distance": last_distance - distance, "reward_goal": goal_met.astype(np.float64)}
+    return reward_from_terms(terms, goal_met)
+
+
 def xy_distance(agent_xy: np.ndarray, goal_xy: np.ndarray) -> np.ndarray:
     """``[N]`` floor-plane distance between ``[N, 2]`` points."""
     offset = agent_xy - goal_xy
