@@ -23,6 +23,9 @@ from safeil.sweep.campaign import Job
 from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE, POLICY_FILE
 from safeil.sweep.jobs import Roots
 
+STAGING_SUFFIX = ".partial"
+"""A record being written is staged in ``.<name>.<random>.partial`` beside its target, then renamed."""
+
 VOLATILE_JOB_KEY = "run"
 """The ``job.json`` key whose content (host, wall time, attempt) differs between identical runs."""
 
@@ -65,13 +68,40 @@ def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
         shutil.copyfile(run_directory / EVALUATION_FILE, staging / EVALUATION_FILE)
 
 
+def _staging_prefix(target: Path) -> str:
+    return f".{target.name}."
+
+
+def _retired(target: Path) -> Path:
+    return target.with_name(f".{target.name}.retired")
+
+
+def remove_stale_staging(target: Path) -> list[Path]:
+    """Remove what a writer of ``target``'s record killed mid-write left beside it; return what was removed.
+
+    Only one worker runs a job at a time (the runs root is locked, :mod:`safeil.sweep.runner`), so whatever
+    staging or retired directory of this record exists before a write starts belongs to a dead writer.
+    """
+    prefix, removed = _staging_prefix(target), []
+    if not target.parent.is_dir():
+        return removed
+    for path in target.parent.iterdir():
+        middle = path.name[len(prefix) : -len(STAGING_SUFFIX)]
+        staging = path.name.startswith(prefix) and path.name.endswith(STAGING_SUFFIX) and "." not in middle
+        if staging or path == _retired(target):
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    return removed
+
+
 def write_record(
     job: Job, roots: Roots, command_line: Sequence[str], inputs: Mapping[str, Sequence[str]], run: Mapping[str, Any]
 ) -> Path:
     """Write the record of a finished job (replacing an older one whole) and return its directory."""
     target = roots.record(job)
     target.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".partial", dir=target.parent))
+    remove_stale_staging(target)
+    staging = Path(tempfile.mkdtemp(prefix=_staging_prefix(target), suffix=STAGING_SUFFIX, dir=target.parent))
     try:
         _fill_record(job, roots.run(job), staging)
         files = {path.name: file_sha256(path) for path in sorted(staging.iterdir())}
@@ -89,8 +119,7 @@ def write_record(
             },
         )
         if target.exists():
-            retired = target.with_name(f".{target.name}.retired")
-            shutil.rmtree(retired, ignore_errors=True)
+            retired = _retired(target)
             target.rename(retired)
             staging.rename(target)
             shutil.rmtree(retired, ignore_errors=True)
