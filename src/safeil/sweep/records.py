@@ -82,7 +82,7 @@ def remove_stale_staging(target: Path) -> list[Path]:
     Only one worker runs a job at a time (the runs root is locked, :mod:`safeil.sweep.runner`), so whatever
     staging or retired directory of this record exists before a write starts belongs to a dead writer.
     """
-    prefix, removed = _staging_prefix(target), []
+    prefix, removed = _staging_prefix(target), list[Path]()
     if not target.parent.is_dir():
         return removed
     for path in target.parent.iterdir():
