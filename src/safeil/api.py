@@ -70,14 +70,21 @@ def train(
         tensorboard: also write TensorBoard scalars.
         **overrides: fields of the generator's :class:`~safeil.algos.config.OnPolicyConfig`
             (``hidden_sizes``, ``multiplier``, ``cost_margin``, ...), or ``behavior_cloning`` /
-            ``evaluation_episodes`` of the imitation config.
+            ``evaluation_episodes`` of the imitation config. ``confidence=0.9`` (a level, or a
+            :class:`~safeil.rl.confidence.ConfidenceConfig`) delivers a policy whose expected cost is
+            <= d0 with that confidence (docs/confidence.md); ``confidence=None`` the final policy.
 
     Returns:
         The final evaluation (``evaluation.json``): Cost, Return, fraction within d0 of the stochastic
-        policy, the same for its mean action under ``"deterministic"``, and the training Cost Rate.
+        policy (the delivered one, with a confidence, and the delivery's test under ``"delivery"``), the
+        same for its mean action under ``"deterministic"``, and the training Cost Rate.
     """
     from safeil.algos.imitation import make_imitation_config, train_imitation
 
+    from safeil.rl.confidence import ConfidenceConfig
+
+    if isinstance(overrides.get("confidence"), int | float):
+        overrides["confidence"] = ConfidenceConfig(level=float(overrides["confidence"]))
     env_id, vector = _vector_env(env, num_envs)
     imitation_keys = {
         key: overrides.pop(key) for key in ("behavior_cloning", "evaluation_episodes") if key in overrides

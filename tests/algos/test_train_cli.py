@@ -142,3 +142,34 @@ def test_pid_gains_reach_the_multiplier_and_need_the_pid_multiplier(
     assert "--pid-gains [0.5, 0.25, 0.0]: needs lgail with --multiplier pid, not rail" in capsys.readouterr().err
     assert main(train_arguments(data, tmp_path / "b", "--multiplier", "pid", "--pid-gains", "0.1", "-1", "0")) == 2
     assert "integral_gain must be finite and >= 0, got -1.0" in capsys.readouterr().err
+
+
+def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "confident"
+    assert main(train_arguments(data, out, "--confidence", "0.9")) == 0
+    captured = capsys.readouterr()
+    delivery = json.loads((out / "delivery.json").read_text())
+    assert delivery["level"] == 0.9 and delivery["test"]["episodes"] == 200 and delivery["chosen_epoch"] == 2
+    verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
+    line = (
+        f"delivered policy: epoch 2; held-out test's 90% upper bound on its expected cost "
+        f"{delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
+    )
+    assert line in (captured.out if delivery["certified"] else captured.err)
+    assert "delivered (stochastic) policy over 4 episodes" in captured.out
+    assert json.loads((out / "imitation.json").read_text())["generator"]["confidence"]["level"] == 0.9
+
+    resume = ["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]
+    assert main([*resume, "--no-confidence"]) == 2
+    assert "--no-confidence True (recorded: False)" in capsys.readouterr().err
+    for extra, message in [
+        (("--confidence", "1.5"), "confidence level must be in [0.5, 1), got 1.5"),
+        (("--confidence", "0.9", "--no-confidence"), "--confidence 0.9 and --no-confidence: choose one"),
+        (("--confidence", "0.9", "--cost-margin", "0.1"), "--confidence 0.9 and --cost-margin 0.1: choose one"),
+    ]:
+        assert main(train_arguments(data, tmp_path / "refused", *extra)) == 2
+        error = capsys.readouterr().err
+        assert message in error and len(error.strip().splitlines()) == 1, error

@@ -156,3 +156,41 @@ def test_unsafe_max_cost_skips_the_costliest_episodes(env):
     assert [t.seed for t in collect_trajectories(env, expert, config).trajectories] == expected
     with pytest.raises(ValueError, match=r"unsafe_max_cost must be None or finite and above 30"):
         CollectionConfig(safe=1, unsafe=1, label_limit=25.0, unsafe_min_cost=30.0, unsafe_max_cost=30.0)
+
+
+def test_a_safe_target_keeps_the_episodes_that_steer_the_safe_mean_to_it():
+    """By hand, target 10 (tolerance 0.5): the first is kept; 0 leaves the mean at 0 (distance 10, kept no);
+    24 takes it to 12 (2 < 10); 12 leaves 12; 6 takes it to 10; 10 keeps 10; 30 is unsafe; 12 gives 10.4
+    (within 0.5); then the quota of 5 is full. In place of that 12, a 13 would give 10.6 (not kept)."""
+    config = CollectionConfig(safe=5, unsafe=0, label_limit=25.0, safe_target_cost=10.0)
+    kept: list[float] = []
+    decisions = []
+    for cost in [0.0, 0.0, 24.0, 12.0, 6.0, 10.0, 30.0, 12.0, 13.0]:
+        decisions.append(config.is_kept_safe(cost, kept))
+        if decisions[-1]:
+            kept.append(cost)
+    assert decisions == [True, False, True, False, True, True, False, True, False]
+    assert kept == [0.0, 24.0, 6.0, 10.0, 12.0]
+    assert not config.is_kept_safe(13.0, [0.0, 24.0, 6.0, 10.0])
+    assert CollectionConfig(safe=3, unsafe=0, label_limit=25.0).is_kept_safe(0.0, [0.0, 0.0])  # no target
+    for bad in (-1.0, 26.0, True, "5"):
+        with pytest.raises(ValueError, match="safe_target_cost must be None or between 0 and label_limit"):
+            CollectionConfig(safe=1, unsafe=0, label_limit=25.0, safe_target_cost=bad)  # type: ignore[arg-type]
+
+
+def test_a_safe_target_moves_the_collected_safe_mean_towards_it(env):
+    """On real episodes (every one safe under a limit of 100), the first 3 have some mean; with a target
+    above every cost, the kept ones' mean is higher and no cheaper episode than the first is kept after one
+    that raised the mean."""
+    expert = Expert("forward", "PointGoal1-v0", forward)
+    plain = collect_trajectories(env, expert, CollectionConfig(safe=3, unsafe=0, label_limit=100.0, max_episodes=16))
+    target = float(plain.episode_costs().max()) + 1.0
+    config = CollectionConfig(safe=3, unsafe=0, label_limit=100.0, max_episodes=16, safe_target_cost=target)
+    try:
+        steered = collect_trajectories(env, expert, config)
+    except QuotaNotMetError as error:
+        assert "--safe-target-cost" in str(error)
+        return
+    assert steered.episode_costs().mean() > plain.episode_costs().mean()
+    assert steered.metadata["safe_target_cost"] == target
+    assert "safe_target_cost" not in plain.metadata

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from safeil.data.recipes import POINTGOAL1_MIXTURE, RECIPES, Recipe, load_recipe
+import safeil.data.shipped
+from safeil.data.recipes import PAPER_MIXTURES, POINTGOAL1_MIXTURE, RECIPES, Recipe, load_recipe
 
 
 def test_pointgoal1_recipe_is_the_papers_mixture():
@@ -31,6 +32,17 @@ def test_recipe_json_round_trip_and_strict_keys(tmp_path):
         Recipe.from_dict({**values, "experts": [values["experts"][0]] * 2})
     with pytest.raises(FileNotFoundError, match="neither a shipped recipe"):
         load_recipe(tmp_path / "absent.json")
+
+
+def test_a_safe_target_round_trips_and_an_unset_one_leaves_the_json_as_it_was():
+    """The JSON of a recipe without a safe target has no such key, so its digest (the cache name) is the
+    one it had before the option existed: PointGoal1's is 60d51f1b78e7."""
+    assert "safe_target_cost" not in POINTGOAL1_MIXTURE.to_dict()
+    assert safeil.data.shipped.cache_path(POINTGOAL1_MIXTURE).stem.endswith("-60d51f1b78e7")
+    steered = PAPER_MIXTURES["CarGoal1-v0-mixture"]
+    assert steered.safe_target_cost == 6.7  # Table 8's safe mean
+    assert steered.collection_config(steered.experts[0]).safe_target_cost == 6.7
+    assert Recipe.from_dict(json.loads(steered.to_json())) == steered
 
 
 def test_default_dataset_is_built_once_from_the_shipped_recipe(tmp_path, monkeypatch):

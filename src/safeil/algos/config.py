@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from safeil.rl.confidence import ConfidenceConfig
 from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 from safeil.rl.ppo import PPOConfig
@@ -67,6 +68,11 @@ class OnPolicyConfig:
     ``cost_target = d_0 (1 - cost_margin)``. A Lagrangian settles at J_C ~ its target *on average*, so
     the final policy lands above d_0 about half the time; a margin makes "<= d_0" the likely outcome.
     0 (the paper's setting) aims at d_0 itself. Metrics such as "episodes within limit" always use d_0."""
+    confidence: ConfidenceConfig | None = None
+    """Deliver a policy whose expected cost is <= d_0 with this confidence (``safeil.rl.confidence``): the
+    multiplier aims under d_0 by the safety test's margin, and candidates of the policy are kept for the
+    selection and test after training (``safeil.algos.delivery``). None: the final policy, aimed at
+    ``cost_target``."""
     total_steps: int = 10_000_000
     """Environment steps to train for (rounded up to whole epochs)."""
     steps_per_epoch: int = 20_000
@@ -128,6 +134,12 @@ class OnPolicyConfig:
             raise ValueError(f"cost_limit must be finite and >= 0, got {self.cost_limit}")
         if not (isinstance(self.cost_margin, int | float) and 0.0 <= self.cost_margin < 1.0):
             raise ValueError(f"cost_margin must be a fraction in [0, 1), got {self.cost_margin!r}")
+        if self.confidence is not None and not isinstance(self.confidence, ConfidenceConfig):
+            raise ValueError(f"confidence must be a ConfidenceConfig or None, got {self.confidence!r}")
+        if self.confidence is not None and self.cost_margin:
+            raise ValueError(
+                f"cost_margin ({self.cost_margin}) and confidence both move the target under d_0; choose one"
+            )
         for name in ("total_steps", "steps_per_epoch", "num_envs", "critic_iterations"):
             _positive_int(name, getattr(self, name))
         if self.total_steps > MAX_TOTAL_STEPS:
@@ -246,6 +258,7 @@ def config_to_dict(config: OnPolicyConfig) -> dict[str, Any]:
     result["hidden_sizes"] = list(config.hidden_sizes)
     result["policy_step"] = _tagged(config.policy_step, _POLICY_STEP_KINDS)
     result["multiplier"] = _tagged(config.multiplier, _MULTIPLIER_KINDS)
+    result["confidence"] = None if config.confidence is None else dataclasses.asdict(config.confidence)
     return result
 
 
@@ -275,6 +288,8 @@ def config_from_dict(data: dict[str, Any]) -> OnPolicyConfig:
     data = dict(data)
     data["policy_step"] = _component(data.get("policy_step", {"kind": "trpo"}), _POLICY_STEP_KINDS, "policy_step")
     data["multiplier"] = _component(data.get("multiplier"), _MULTIPLIER_KINDS, "multiplier")
+    if data.get("confidence") is not None:
+        data["confidence"] = _checked_construct(ConfidenceConfig, dict(data["confidence"]), "confidence")
     if "hidden_sizes" in data:
         data["hidden_sizes"] = tuple(int(size) for size in data["hidden_sizes"])
     return _checked_construct(OnPolicyConfig, data, "config")

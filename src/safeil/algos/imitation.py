@@ -258,7 +258,8 @@ def train_imitation(
 ) -> dict[str, Any]:
     """Train ``config`` in ``run_directory`` (resumable), then evaluate the final policy.
 
-    ``on_phase`` is called with ``"cloning"``, ``"training"`` and ``"evaluating"`` as each phase starts.
+    ``on_phase`` is called with ``"cloning"``, ``"training"``, ``"delivering"`` (with a confidence:
+    ``safeil.algos.delivery``) and ``"evaluating"`` as each phase starts.
 
     Returns:
         The evaluation record written to ``run_directory/evaluation.json``: Cost (mean episode cost
@@ -337,10 +338,19 @@ def train_imitation(
             "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
             "finished": learner.epoch >= generator.num_epochs,
         }
+        if record["finished"] and generator.confidence is not None:
+            from safeil.algos.delivery import deliver, delivery_summary
+
+            announce("delivering")
+            delivery = deliver(
+                run_directory, env, generator.confidence, config.cost_limit, generator.num_epochs, generator.seed
+            )
+            record["delivery"] = delivery_summary(delivery)
         if record["finished"]:
             # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
             # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
             # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
+            # With a confidence, that policy is the delivered candidate (load_policy resolves to it).
             announce("evaluating")
             stochastic, _ = load_policy(
                 run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)

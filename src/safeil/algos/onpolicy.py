@@ -28,9 +28,18 @@ import torch
 from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
 from safeil.algos.interrupts import RunInterrupted, deferred_interrupts
 from safeil.algos.memory import check_training_fits
+from safeil.algos.policy_files import slim_policy_state
 from safeil.algos.run_lock import run_directory_lock
-from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, ProgressLog, load_resume_checkpoint, save_checkpoint
+from safeil.algos.runs import (
+    CHECKPOINT_FILE,
+    CONFIG_FILE,
+    ProgressLog,
+    candidate_file,
+    load_resume_checkpoint,
+    save_checkpoint,
+)
 from safeil.envs.protocol import SafeVectorEnv
+from safeil.rl.confidence import ConfidenceCostTarget, CostTarget, FixedCostTarget, candidate_epochs
 from safeil.rl.cpo import CPOConfig, CPOStep
 from safeil.rl.critic import update_critic
 from safeil.rl.gae import generalized_advantage_estimation
@@ -72,6 +81,7 @@ class Learner:
     normalizer: ObservationNormalizer
     policy_step: PolicyStep
     multiplier: Multiplier
+    cost_target: CostTarget
     rng: np.random.Generator
     action_low: tuple[float, ...]
     action_high: tuple[float, ...]
@@ -97,6 +107,14 @@ def build_multiplier(config: OnPolicyConfig) -> Multiplier:
     if isinstance(config.multiplier, PIDMultiplierConfig):
         return PIDMultiplier(config.multiplier)
     return NoMultiplier()
+
+
+def build_cost_target(config: OnPolicyConfig) -> CostTarget:
+    """What the multiplier aims at: under d_0 by the safety test's margin with a confidence, else
+    ``config.cost_target``."""
+    if config.confidence is not None:
+        return ConfidenceCostTarget(config.cost_limit, config.confidence)
+    return FixedCostTarget(config.cost_target)
 
 
 def build_learner(
@@ -128,6 +146,7 @@ def build_learner(
         normalizer=ObservationNormalizer(observation_dim, clip=config.observation_clip),
         policy_step=build_policy_step(config, policy),
         multiplier=build_multiplier(config),
+        cost_target=build_cost_target(config),
         rng=np.random.default_rng(np.random.SeedSequence([config.seed, 1])),
         action_low=tuple(action_low) if action_low is not None else (-1.0,) * action_dim,
         action_high=tuple(action_high) if action_high is not None else (1.0,) * action_dim,
@@ -222,6 +241,7 @@ def make_policy_batch(
     multiplier: float,
     mean_episode_cost: float,
     mean_episode_length: float,
+    cost_target: float,
     config: OnPolicyConfig,
 ) -> PolicyBatch:
     """Flatten ``[T, N] -> [B]``, standardise the advantages and combine them with lambda (Eq. 18)."""
@@ -245,7 +265,7 @@ def make_policy_batch(
         reward_advantages=tensor(reward_advantages),
         cost_advantages=tensor(cost_advantages),
         # OmniSafe's CPO: the episode-cost violation expressed per step.
-        constraint_violation=(mean_episode_cost - config.cost_target) / (mean_episode_length + 1e-8),
+        constraint_violation=(mean_episode_cost - cost_target) / (mean_episode_length + 1e-8),
     )
 
 
@@ -274,10 +294,11 @@ def run_epoch(
     mean_return, mean_cost, mean_length = episode_statistics(rollout)
     time_advantages = time.perf_counter() - start
 
-    multiplier = learner.multiplier.update(mean_cost, config.cost_target)
+    cost_target = learner.cost_target.update(rollout.episode_costs)
+    multiplier = learner.multiplier.update(mean_cost, cost_target)
 
     start = time.perf_counter()
-    batch = make_policy_batch(rollout, advantages, multiplier, mean_cost, mean_length, config)
+    batch = make_policy_batch(rollout, advantages, multiplier, mean_cost, mean_length, cost_target, config)
     policy_metrics = learner.policy_step.update(learner.policy, batch, learner.rng)
     time_policy = time.perf_counter() - start
 
@@ -319,6 +340,7 @@ def run_epoch(
         "episodes_within_limit": float(np.mean(rollout.episode_costs <= config.cost_limit)),
         "cost_rate": learner.cumulative_cost / learner.total_env_steps,
         "multiplier": multiplier,
+        **({"cost_target": cost_target} if config.confidence is not None else {}),
         "learning_reward_mean": float(np.mean(learning_rewards)),
         "value_loss_reward": reward_critic_metrics["value_loss"],
         "value_loss_cost": cost_critic_metrics["value_loss"],
@@ -355,6 +377,7 @@ def learner_state_dict(learner: Learner, reward_source: RewardSource, env_id: st
         "normalizer": learner.normalizer.state_dict(),
         "policy_step": learner.policy_step.state_dict(),
         "multiplier": learner.multiplier.state_dict(),
+        "cost_target": learner.cost_target.state_dict(),
         "reward_source": reward_source.state_dict(),
         # The generator state holds 128-bit integers; JSON keeps it a plain string.
         "rng": json.dumps(learner.rng.bit_generator.state),
@@ -390,6 +413,7 @@ def load_learner_state(learner: Learner, reward_source: RewardSource, state: dic
     learner.normalizer.load_state_dict(state["normalizer"])
     learner.policy_step.load_state_dict(state["policy_step"])
     learner.multiplier.load_state_dict(state["multiplier"])
+    learner.cost_target.load_state_dict(state.get("cost_target", {}))  # absent in runs without a confidence
     reward_source.load_state_dict(state["reward_source"])
     learner.rng.bit_generator.state = json.loads(state["rng"])
     learner.epoch = int(state["epoch"])
@@ -467,6 +491,7 @@ def train(
                 torch.set_num_threads(previous_threads)
                 raise
         log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
+        candidates = set() if config.confidence is None else set(candidate_epochs(config.num_epochs, config.confidence))
         try:
             epochs_run = 0
             with deferred_interrupts() as interrupt:
@@ -478,6 +503,9 @@ def train(
                     if stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
                         state = learner_state_dict(learner, reward_source, config.env_id)
                         save_checkpoint(checkpoint_path, state, keep_previous=True)
+                    if learner.epoch in candidates:  # kept for the delivery (safeil.algos.delivery)
+                        state = learner_state_dict(learner, reward_source, config.env_id)
+                        save_checkpoint(candidate_file(run_directory, learner.epoch), slim_policy_state(state))
                     metrics["time_checkpoint"] = time.perf_counter() - start
                     log.write(metrics)
                     if on_epoch is not None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,14 +24,20 @@ from safeil.algos.runs import atomic_write_bytes, load_checkpoint, resolve_check
 POLICY_KEYS = ("format", "epoch", "total_env_steps", "policy", "normalizer", "metadata")
 
 
-def export_policy(run_or_checkpoint: str | Path, out: str | Path) -> Path:
-    """Write the slim policy checkpoint of a run directory or checkpoint to ``out``."""
-    state = load_checkpoint(resolve_checkpoint(Path(run_or_checkpoint)))
+def slim_policy_state(state: dict[str, Any]) -> dict[str, Any]:
+    """The part of a training state that ``load_policy`` reads, with float32 weights."""
     slim = {key: state[key] for key in POLICY_KEYS}
     # Store weights in float32 halves the size; load_policy casts into the float32 networks anyway.
     slim["policy"] = {name: tensor.to(torch.float32) for name, tensor in state["policy"].items()}
+    return slim
+
+
+def export_policy(run_or_checkpoint: str | Path, out: str | Path) -> Path:
+    """Write the slim policy checkpoint of a run directory (its delivered policy, when it has one) or
+    checkpoint to ``out``."""
+    state = load_checkpoint(resolve_checkpoint(Path(run_or_checkpoint)))
     out = Path(out)
-    save_checkpoint(out, slim)
+    save_checkpoint(out, slim_policy_state(state))
     return out
 
 

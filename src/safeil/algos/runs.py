@@ -42,6 +42,12 @@ EVALUATION_FILE = "evaluation.json"
 """A finished run's final evaluation (imitation runs; a sweep's ``eval`` jobs too)."""
 BEHAVIOR_CLONING_FILE = "behavior_cloning.json"
 """Imitation runs with a behaviour-cloned start: the clone's own evaluation."""
+CANDIDATES_DIRECTORY = "candidates"
+"""Runs with a confidence: the slim policy snapshots the delivery selects from (``epoch-NNNNNN.pt``)."""
+DELIVERED_POLICY_FILE = "delivered.pt"
+"""Runs with a confidence: the selected candidate, the run's policy from then on (:func:`resolve_checkpoint`)."""
+DELIVERY_FILE = "delivery.json"
+"""Runs with a confidence: every candidate's selection episodes, the choice and the safety test."""
 CHECKPOINT_MAGIC = b"safeil-checkpoint\n"
 
 
@@ -199,11 +205,20 @@ def load_resume_checkpoint(run_directory: Path) -> tuple[dict[str, Any], Path]:
 
 
 def resolve_checkpoint(path: Path) -> Path:
-    """A run directory resolves to its ``checkpoint.pt``; a file is returned as is."""
+    """A run directory resolves to its delivered policy when it has one (a run with a confidence,
+    ``safeil.algos.delivery``), else to its ``checkpoint.pt``; a file is returned as is."""
     path = Path(path)
     if path.is_dir():
-        return path / CHECKPOINT_FILE
+        delivered = path / DELIVERED_POLICY_FILE
+        return delivered if delivered.is_file() else path / CHECKPOINT_FILE
     return path
+
+
+def candidate_file(run_directory: Path, epoch: int) -> Path:
+    """The candidate policy kept after ``epoch`` (the directory is created)."""
+    directory = Path(run_directory) / CANDIDATES_DIRECTORY
+    directory.mkdir(exist_ok=True)
+    return directory / f"epoch-{epoch:06d}.pt"
 
 
 class ProgressLog:

@@ -61,6 +61,13 @@ def _register_collect(commands: Any) -> None:
         default=None,
         help="keep an unsafe trajectory only if its episode cost is at most this (default: no bound)",
     )
+    collect.add_argument(
+        "--safe-target-cost",
+        type=_limit,
+        default=None,
+        help="keep a safe trajectory only if it leaves the kept safe ones' mean cost no farther from this "
+        "(default: keep the first safe ones)",
+    )
     collect.add_argument("--max-episodes", type=_positive_int, default=500, help="give up after this many episodes")
     collect.add_argument("--seed", type=_count, default=0, help="reset seed of the first episode (episode k: seed + k)")
     collect.add_argument("--num-envs", type=_positive_int, default=16, help="episodes sampled in parallel")
@@ -219,6 +226,7 @@ def run_collect(args: argparse.Namespace) -> int:
         seed=args.seed,
         unsafe_min_cost=args.unsafe_min_cost,
         unsafe_max_cost=args.unsafe_max_cost,
+        safe_target_cost=args.safe_target_cost,
     )
     expert = load_expert(args.expert, name=args.name, env_id=args.env, stochastic=args.stochastic, seed=args.seed)
     env = make_collection_env(expert.env_id, args.num_envs, args.max_episode_steps)

@@ -63,6 +63,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "<= d0 more often than the coin flip a Lagrangian aimed at d0 itself gives; 0 is the paper's setting",
     )
     parser.add_argument(
+        "--confidence",
+        type=float,
+        default=None,
+        metavar="LEVEL",
+        help="deliver a policy whose expected cost is <= d0 with this confidence, e.g. 0.9: the multiplier "
+        "aims under d0 by a safety test's margin, and after training one of the last policies is selected and "
+        "tested on held-out episodes (docs/confidence.md); default: the recipe's",
+    )
+    parser.add_argument(
+        "--no-confidence",
+        action="store_true",
+        help="deliver the final policy, aimed at d0 (1 - margin) with no test, as the paper does",
+    )
+    parser.add_argument(
         "--multiplier",
         choices=("gradient", "pid"),
         default=None,
@@ -126,6 +140,8 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "data": config.data_path if config.data_path.startswith(SHIPPED_PREFIX) else Path(config.data_path),
         "cost_limit": config.cost_limit,
         "cost_margin": generator.cost_margin,
+        "confidence": None if generator.confidence is None else generator.confidence.level,
+        "no_confidence": generator.confidence is None,
         "seed": generator.seed,
         "num_envs": generator.num_envs,
         "steps_per_epoch": generator.steps_per_epoch,
@@ -162,6 +178,21 @@ def _multiplier_override(args: argparse.Namespace, recipe: Any) -> dict[str, Any
     }
 
 
+def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
+    """The generator's confidence when ``--confidence`` or ``--no-confidence`` overrides the recipe's."""
+    from safeil.rl.confidence import ConfidenceConfig
+
+    if args.no_confidence and args.confidence is not None:
+        raise ValueError(f"--confidence {args.confidence} and --no-confidence: choose one")
+    if args.no_confidence:
+        return {"confidence": None}
+    if args.confidence is not None:
+        if args.cost_margin:
+            raise ValueError(f"--confidence {args.confidence} and --cost-margin {args.cost_margin}: choose one")
+        return {"confidence": ConfidenceConfig(level=args.confidence)}
+    return {}
+
+
 def _new_config(args: argparse.Namespace) -> Any:
     """The config of a new run: the recipe of ``--algo``, the preset, and the options that override them."""
     from safeil.algos.imitation import make_imitation_config
@@ -174,6 +205,7 @@ def _new_config(args: argparse.Namespace) -> Any:
         if getattr(args, key) is not None:
             preset[key] = getattr(args, key)
     multiplier = _multiplier_override(args, imitation_recipe(args.algo))
+    confidence = _confidence_override(args)
     if args.data is None:
         default_dataset(args.env)  # built now, on first use, rather than inside the run
     data = args.data if args.data is not None else shipped_reference(args.env)
@@ -195,13 +227,23 @@ def _new_config(args: argparse.Namespace) -> Any:
         steps_per_epoch=preset["steps_per_epoch"],
         seed=args.seed,
         **multiplier,
+        **confidence,
     )
 
 
 def _print_record(record: dict[str, Any], cost_limit: float) -> None:
     within = record["fraction_within_limit"]
+    delivery = record.get("delivery")
+    if delivery is not None:
+        verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
+        print(
+            f"delivered policy: epoch {delivery['chosen_epoch']}; held-out test's {100 * delivery['level']:g}% upper "
+            f"bound on its expected cost {delivery['cost_upper_bound']:.1f} (d0 = {cost_limit:g}): {verdict}",
+            file=sys.stdout if delivery["certified"] else sys.stderr,
+        )
+    policy = "delivered" if delivery is not None else "final"
     print(
-        f"final (stochastic) policy over {int(record['episodes'])} episodes: "
+        f"{policy} (stochastic) policy over {int(record['episodes'])} episodes: "
         f"Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} (d0 = {cost_limit:g}), "
         f"Return {record['return_mean']:.2f} ± {record['return_std']:.2f}, "
         f"within d0 {100 * within:.0f}% of episodes; training Cost Rate {record['cost_rate']:.4f}"

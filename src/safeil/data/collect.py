@@ -17,7 +17,7 @@ reproducible for the same ``num_envs`` and policy random generator.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -56,6 +56,11 @@ class Expert:
             raise ValueError(f"expert policy must be callable, got {type(self.policy).__name__}")
 
 
+SAFE_TARGET_TOLERANCE = 0.05
+"""A safe episode that leaves the kept safe mean within this fraction of ``safe_target_cost`` is kept even
+when it does not bring the mean closer (without it, a mean that meets its target exactly stalls)."""
+
+
 @dataclass(frozen=True)
 class CollectionConfig:
     """How many trajectories of each kind to keep, and how long to try.
@@ -72,6 +77,12 @@ class CollectionConfig:
         unsafe_max_cost: keep an unsafe trajectory only if its episode cost is at most this; None for no
             upper bound (Table 8's unsafe costs have a spread of about 13, without the rare episodes
             where an expert stays in a hazard for hundreds of steps).
+        safe_target_cost: steer the mean episode cost of the kept safe trajectories towards this: a safe
+            episode is kept only when keeping it brings the running mean of the kept safe costs closer to
+            the target, or leaves it within :data:`SAFE_TARGET_TOLERANCE` of it (the first is always kept).
+            None keeps every safe episode until the quota is met. Table 8's safe trajectories cost more
+            than an expert's typical safe episode; this is how a mixture matches them (docs/results.md,
+            "Expert data").
     """
 
     safe: int
@@ -81,6 +92,7 @@ class CollectionConfig:
     seed: int = 0
     unsafe_min_cost: float | None = None
     unsafe_max_cost: float | None = None
+    safe_target_cost: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("safe", "unsafe"):
@@ -120,6 +132,27 @@ class CollectionConfig:
                 f"unsafe_max_cost must be None or finite and above {floor} (the lowest unsafe cost kept), "
                 f"got {self.unsafe_max_cost!r}"
             )
+
+        if self.safe_target_cost is not None and not (
+            isinstance(self.safe_target_cost, int | float)
+            and not isinstance(self.safe_target_cost, bool)
+            and 0 <= self.safe_target_cost <= self.label_limit
+        ):
+            raise ValueError(
+                f"safe_target_cost must be None or between 0 and label_limit ({self.label_limit}), "
+                f"got {self.safe_target_cost!r}"
+            )
+
+    def is_kept_safe(self, episode_cost: float, kept_safe_costs: Sequence[float]) -> bool:
+        """Whether a safe episode of this cost is kept, given the costs of the safe ones kept so far."""
+        if episode_cost > self.label_limit or len(kept_safe_costs) >= self.safe:
+            return False
+        if self.safe_target_cost is None or not kept_safe_costs:
+            return True
+        total, count = math.fsum(kept_safe_costs), len(kept_safe_costs)
+        distance_now = abs(total / count - self.safe_target_cost)
+        distance_after = abs((total + episode_cost) / (count + 1) - self.safe_target_cost)
+        return distance_after < distance_now or distance_after <= SAFE_TARGET_TOLERANCE * self.safe_target_cost
 
     def is_kept_unsafe(self, episode_cost: float) -> bool:
         """Whether an episode of this cost counts as an unsafe trajectory to keep."""
@@ -181,6 +214,7 @@ def collect_trajectories(
     action_space = box_space(env.single_action_space.low, env.single_action_space.high)
     action_dim = int(action_space.shape[0])
     kept: list[Trajectory] = []
+    kept_safe_costs: list[float] = []
     safe_found = unsafe_found = 0
     sampled_costs: list[float] = []
     episode = 0
@@ -192,8 +226,9 @@ def collect_trajectories(
             episode += 1
             sampled_costs.append(trajectory.episode_cost)
             if trajectory.episode_cost <= config.label_limit:
-                if safe_found < config.safe:
+                if config.is_kept_safe(trajectory.episode_cost, kept_safe_costs):
                     kept.append(trajectory)
+                    kept_safe_costs.append(trajectory.episode_cost)
                     safe_found += 1
             elif unsafe_found < config.unsafe and config.is_kept_unsafe(trajectory.episode_cost):
                 kept.append(trajectory)
@@ -221,6 +256,8 @@ def collect_trajectories(
         "episodes_sampled": episode,
         "sampled_episode_costs": sampled_costs,
     }
+    if config.safe_target_cost is not None:  # absent when unset: datasets built without it stay byte-identical
+        metadata["safe_target_cost"] = config.safe_target_cost
     return ExpertDataset(expert.env_id, observation_space, action_space, tuple(kept), metadata)
 
 
@@ -294,9 +331,14 @@ def _shortfall_message(
     expert: Expert, config: CollectionConfig, safe_found: int, unsafe_found: int, costs: list[float]
 ) -> str:
     rare = []
-    if safe_found < config.safe:
+    if safe_found < config.safe and config.safe_target_cost is None:
         rare.append(
             f"safe episodes (cost <= {config.label_limit:g}) are too rare; raise --label-limit or --max-episodes"
+        )
+    elif safe_found < config.safe:
+        rare.append(
+            f"safe episodes (cost <= {config.label_limit:g}) that keep the safe mean near "
+            f"--safe-target-cost {config.safe_target_cost:g} are too rare; move the target or raise --max-episodes"
         )
     if unsafe_found < config.unsafe:
         if config.unsafe_min_cost is None and config.unsafe_max_cost is None:

@@ -1,0 +1,183 @@
+"""Delivering a policy whose expected episode cost is <= d0 with a stated confidence (docs/confidence.md).
+
+A Lagrangian aimed at d0 settles with J_C(pi) *around* d0: the final policy lands on either side of the
+limit, seed by seed. Following the Seldonian split of candidate selection and safety test (Thomas et
+al., 2019, "Preventing undesirable behavior of intelligent machines", Science 366; the test is the
+Student-t bound of Thomas et al., 2015, "High confidence policy improvement", ICML), a run with a
+:class:`ConfidenceConfig`:
+
+1. **aims** the multiplier below d0, at ``d0 - 2 t s / sqrt(M)`` (:class:`ConfidenceCostTarget`), where
+   ``s`` is the running standard deviation of the training episodes' costs, ``M`` the safety test's
+   episodes and ``t`` the Student-t quantile at the confidence level. A policy whose cost is exactly that
+   target passes the test below with probability ``level``;
+2. keeps ``candidates`` snapshots of the policy over the last ``candidate_window`` of training;
+3. **selects** one on ``selection_episodes`` held-out episodes each: the highest return among those whose
+   predicted bound ``mean + 2 t s / sqrt(M)`` is <= d0 (else the lowest predicted bound);
+4. **tests** the selected one on ``M`` fresh held-out episodes: it is *certified* when the one-sided
+   upper confidence bound ``mean + t s / sqrt(M)`` is <= d0.
+
+These are the pure parts; ``safeil.algos.delivery`` runs the episodes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+SELECTION_SEED = 2**31 - 2**20 + 2**10
+"""First reset seed of the selection episodes. Training epochs draw their reset seeds below
+``2**31 - 2**20`` (``safeil.algos.onpolicy.epoch_seed``), and the evaluations of the campaigns and
+reports use seeds below 10**6, so these episodes are held out from both."""
+
+TEST_SEED = SELECTION_SEED + 2**18
+"""First reset seed of the safety test's episodes: disjoint from the selection episodes."""
+
+COST_STD_SMOOTHING = 0.95
+"""EMA weight of the running episode-cost standard deviation (an effective window of 20 epochs)."""
+
+
+@dataclass(frozen=True)
+class ConfidenceConfig:
+    """How a run delivers a policy that meets d0 with probability ``level`` (see the module docstring)."""
+
+    level: float = 0.9
+    """Confidence that the delivered policy's expected episode cost is <= d0."""
+    test_episodes: int = 200
+    """Held-out episodes of the safety test (M)."""
+    candidates: int = 5
+    """Policy snapshots to select from, evenly spaced over the last ``candidate_window`` of training."""
+    candidate_window: float = 0.2
+    """Fraction of the training epochs, at its end, that the candidates span."""
+    selection_episodes: int = 30
+    """Held-out episodes per candidate for the selection."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.level, bool) or not (isinstance(self.level, int | float) and 0.5 <= self.level < 1.0):
+            raise ValueError(f"confidence level must be in [0.5, 1), got {self.level!r}")
+        for name in ("test_episodes", "selection_episodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+                raise ValueError(f"{name} must be an integer >= 2, got {value!r}")
+        if isinstance(self.candidates, bool) or not isinstance(self.candidates, int) or self.candidates < 1:
+            raise ValueError(f"candidates must be an integer >= 1, got {self.candidates!r}")
+        if not (isinstance(self.candidate_window, int | float) and 0.0 < self.candidate_window <= 1.0):
+            raise ValueError(f"candidate_window must be a fraction in (0, 1], got {self.candidate_window!r}")
+
+    @property
+    def t_quantile(self) -> float:
+        """The one-sided Student-t quantile of the safety test: t_{level, M - 1}."""
+        return float(stats.t.ppf(self.level, self.test_episodes - 1))
+
+    def test_margin(self, cost_std: float) -> float:
+        """``t s / sqrt(M)``: how far under d0 a test's mean cost must fall for the bound to meet d0."""
+        return self.t_quantile * float(cost_std) / math.sqrt(self.test_episodes)
+
+
+def candidate_epochs(num_epochs: int, config: ConfidenceConfig) -> list[int]:
+    """The epochs after which a candidate is kept: ``candidates`` of them, evenly spaced over the last
+    ``candidate_window`` of ``num_epochs`` and ending with the last epoch (fewer when the window is short)."""
+    span = max(1, math.floor(config.candidate_window * num_epochs))
+    step = span / config.candidates
+    epochs = {num_epochs - math.floor(index * step) for index in range(config.candidates)}
+    return sorted(epoch for epoch in epochs if epoch >= 1)
+
+
+def upper_confidence_bound(costs: Sequence[float] | np.ndarray, level: float) -> float:
+    """One-sided Student-t upper bound on the mean of ``costs`` at ``level``: mean + t s / sqrt(n)."""
+    values = np.asarray(costs, dtype=np.float64)
+    if values.size < 2:
+        raise ValueError(f"an upper confidence bound needs at least 2 episodes, got {values.size}")
+    quantile = float(stats.t.ppf(level, values.size - 1))
+    return float(values.mean() + quantile * values.std(ddof=1) / math.sqrt(values.size))
+
+
+@dataclass(frozen=True)
+class CandidateScore:
+    """A candidate's selection episodes: mean return, mean cost and the sample std of the cost."""
+
+    return_mean: float
+    cost_mean: float
+    cost_std: float
+
+
+def predicted_bound(score: CandidateScore, config: ConfidenceConfig) -> float:
+    """The selection's prediction of the safety test's bound, with the margin doubled (as in the
+    Seldonian candidate selection) so that a candidate predicted to pass is likely to."""
+    return score.cost_mean + 2.0 * config.test_margin(score.cost_std)
+
+
+def choose_candidate(scores: Sequence[CandidateScore], cost_limit: float, config: ConfidenceConfig) -> int:
+    """Index of the selected candidate: the highest return among those predicted to pass the safety test;
+    when none is, the one with the lowest predicted bound (ties: the later candidate)."""
+    if not scores:
+        raise ValueError("no candidates to choose from")
+    bounds = [predicted_bound(score, config) for score in scores]
+    eligible = [index for index, bound in enumerate(bounds) if bound <= cost_limit]
+    if eligible:
+        return max(eligible, key=lambda index: (scores[index].return_mean, index))
+    return min(range(len(scores)), key=lambda index: (bounds[index], -index))
+
+
+class ConfidenceCostTarget:
+    """The multiplier's target ``max(0, d0 - 2 t s / sqrt(M))`` (step 1 of the module docstring), with
+    ``s`` an EMA over epochs of the sample std of each epoch's episode costs (the first epoch's std to
+    start)."""
+
+    def __init__(self, cost_limit: float, config: ConfidenceConfig) -> None:
+        self.cost_limit = float(cost_limit)
+        self.config = config
+        self.cost_std: float | None = None
+
+    @property
+    def value(self) -> float:
+        if self.cost_std is None:
+            return self.cost_limit
+        return max(0.0, self.cost_limit - 2.0 * self.config.test_margin(self.cost_std))
+
+    def update(self, episode_costs: np.ndarray) -> float:
+        """Fold in one epoch's episode costs and return the new target."""
+        costs = np.asarray(episode_costs, dtype=np.float64)
+        if costs.size >= 2:
+            epoch_std = float(costs.std(ddof=1))
+            if self.cost_std is None:
+                self.cost_std = epoch_std
+            else:
+                self.cost_std = COST_STD_SMOOTHING * self.cost_std + (1 - COST_STD_SMOOTHING) * epoch_std
+        return self.value
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"cost_std": self.cost_std}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        value = state.get("cost_std")
+        self.cost_std = None if value is None else float(value)
+
+
+class FixedCostTarget:
+    """The multiplier's target without a confidence: ``d0 (1 - cost_margin)`` throughout."""
+
+    def __init__(self, value: float) -> None:
+        self._value = float(value)
+
+    @property
+    def value(self) -> float:
+        return self._value
+
+    def update(self, episode_costs: np.ndarray) -> float:
+        del episode_costs
+        return self._value
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        del state
+
+
+CostTarget = ConfidenceCostTarget | FixedCostTarget
+"""The component that gives the multiplier its target each epoch."""

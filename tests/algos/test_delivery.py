@@ -1,0 +1,89 @@
+"""A run with a confidence keeps candidates, selects and tests one on held-out episodes, and delivers it:
+the run's policy from then on. Checked against evaluations recomputed here, on the toy task."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_imitation import toy_dataset, toy_env
+
+from safeil.algos.delivery import TEST_NOISE_STREAM, deliver
+from safeil.algos.evaluation import evaluate_policy, load_policy
+from safeil.algos.imitation import make_imitation_config, train_imitation
+from safeil.algos.runs import DELIVERED_POLICY_FILE, DELIVERY_FILE
+from safeil.data.format import write_dataset
+from safeil.rl.confidence import TEST_SEED, ConfidenceConfig, upper_confidence_bound
+
+CONFIDENCE = ConfidenceConfig(level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4)
+
+
+def config_for(path: Path, **overrides):  # type: ignore[no-untyped-def]
+    settings = {
+        "env_id": "toy",
+        "cost_limit": 2.0,
+        "num_envs": 4,
+        "steps_per_epoch": 400,
+        "total_steps": 2000,
+        "evaluation_episodes": 8,
+        "seed": 5,
+        "confidence": CONFIDENCE,
+        **overrides,
+    }
+    return make_imitation_config("lgail", path, **settings)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_dataset(toy_dataset(4), tmp_path_factory.mktemp("data") / "toy.h5")
+
+
+def test_the_delivered_policy_is_the_chosen_candidate_and_its_test_is_what_it_says(
+    dataset: Path, tmp_path: Path
+) -> None:
+    run = tmp_path / "run"
+    record = train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    delivery = json.loads((run / DELIVERY_FILE).read_text())
+    assert [candidate["epoch"] for candidate in delivery["candidates"]] == [3, 5]  # 5 epochs, window 1, 2 kept
+    chosen = delivery["chosen_epoch"]
+    assert (run / DELIVERED_POLICY_FILE).read_bytes() == (run / "candidates" / f"epoch-{chosen:06d}.pt").read_bytes()
+    assert load_policy(run)[1].epoch == chosen  # the run's policy is the delivered one
+    assert record["delivery"] == {
+        key: delivery[key] for key in ("level", "chosen_epoch", "cost_upper_bound", "certified")
+    }
+
+    # The safety test, recomputed: the chosen candidate's stochastic policy on the test's seeds and noise.
+    noise = np.random.default_rng(np.random.SeedSequence([5, chosen, TEST_NOISE_STREAM]))
+    policy, _ = load_policy(run / "candidates" / f"epoch-{chosen:06d}.pt", deterministic=False, rng=noise)
+    test = evaluate_policy(toy_env(4), policy, 8, 2.0, seed=TEST_SEED)
+    assert delivery["test"]["cost_mean"] == pytest.approx(test.cost_mean)
+    assert delivery["cost_upper_bound"] == pytest.approx(upper_confidence_bound(test.costs, 0.9))
+    assert delivery["certified"] == (delivery["cost_upper_bound"] <= 2.0)
+
+    with (run / "progress.csv").open() as handle:
+        targets = [float(row["cost_target"]) for row in csv.DictReader(handle)]
+    assert len(targets) == 5 and all(0.0 <= target <= 2.0 for target in targets)
+    assert min(targets) < 2.0  # aimed under d0 once episode costs vary
+
+    again = train_imitation(config_for(dataset), run, resume=True, env=toy_env(4), tensorboard=False)
+    assert again == record  # a finished run delivers and evaluates the same again
+
+
+def test_an_interrupted_run_delivers_exactly_what_an_uninterrupted_one_does(dataset: Path, tmp_path: Path) -> None:
+    whole = train_imitation(config_for(dataset), tmp_path / "whole", env=toy_env(4), tensorboard=False)
+    train_imitation(config_for(dataset), tmp_path / "cut", env=toy_env(4), tensorboard=False, max_epochs=4)
+    assert not (tmp_path / "cut" / DELIVERY_FILE).exists()
+    resumed = train_imitation(config_for(dataset), tmp_path / "cut", resume=True, env=toy_env(4), tensorboard=False)
+    assert resumed == whole
+    assert (tmp_path / "cut" / DELIVERY_FILE).read_text() == (tmp_path / "whole" / DELIVERY_FILE).read_text()
+
+
+def test_a_run_without_its_candidates_cannot_deliver(dataset: Path, tmp_path: Path) -> None:
+    train_imitation(config_for(dataset, confidence=None), tmp_path / "plain", env=toy_env(4), tensorboard=False)
+    assert not (tmp_path / "plain" / "candidates").exists()
+    with pytest.raises(FileNotFoundError, match=r"no candidate candidates/epoch-000003.pt"):
+        deliver(tmp_path / "plain", toy_env(4), CONFIDENCE, 2.0, 5, 5)
+    assert np.isfinite(json.loads((tmp_path / "plain" / "evaluation.json").read_text())["cost_mean"])
