@@ -80,7 +80,6 @@ def train(
         same for its mean action under ``"deterministic"``, and the training Cost Rate.
     """
     from safeil.algos.imitation import make_imitation_config, train_imitation
-
     from safeil.rl.confidence import ConfidenceConfig
 
     if isinstance(overrides.get("confidence"), int | float):

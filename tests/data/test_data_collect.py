@@ -7,12 +7,14 @@ episodes of seeds 0, 2 and 14 have cost > 0 (checked below against single-enviro
 
 from __future__ import annotations
 
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import safeil.envs  # noqa: F401  (registers safeil/PointGoal1-v0)
-from safeil.data.collect import CollectionConfig, Expert, QuotaNotMetError, collect_trajectories
+from safeil.data.collect import CollectionConfig, Expert, QuotaNotMetError, collect_trajectories, select_near_mean
 from safeil.envs.vector import SafetyNavVectorEnv
 
 EPISODE_STEPS = 50
@@ -158,39 +160,42 @@ def test_unsafe_max_cost_skips_the_costliest_episodes(env):
         CollectionConfig(safe=1, unsafe=1, label_limit=25.0, unsafe_min_cost=30.0, unsafe_max_cost=30.0)
 
 
-def test_a_safe_target_keeps_the_episodes_that_steer_the_safe_mean_to_it():
-    """By hand, target 10 (tolerance 0.5): the first is kept; 0 leaves the mean at 0 (distance 10, kept no);
-    24 takes it to 12 (2 < 10); 12 leaves 12; 6 takes it to 10; 10 keeps 10; 30 is unsafe; 12 gives 10.4
-    (within 0.5); then the quota of 5 is full. In place of that 12, a 13 would give 10.6 (not kept)."""
-    config = CollectionConfig(safe=5, unsafe=0, label_limit=25.0, safe_target_cost=10.0)
-    kept: list[float] = []
-    decisions = []
-    for cost in [0.0, 0.0, 24.0, 12.0, 6.0, 10.0, 30.0, 12.0, 13.0]:
-        decisions.append(config.is_kept_safe(cost, kept))
-        if decisions[-1]:
-            kept.append(cost)
-    assert decisions == [True, False, True, False, True, True, False, True, False]
-    assert kept == [0.0, 24.0, 6.0, 10.0, 12.0]
-    assert not config.is_kept_safe(13.0, [0.0, 24.0, 6.0, 10.0])
-    assert CollectionConfig(safe=3, unsafe=0, label_limit=25.0).is_kept_safe(0.0, [0.0, 0.0])  # no target
+def test_the_safe_ones_nearest_a_target_mean_are_chosen_by_exchanges():
+    """By hand: from [0, 0, 0, 11, 6, 24] choose 3 near a mean of 6 (sum 18). From the first three (sum 0),
+    the best single exchange takes 24 in (sum 24); no single exchange improves on that, but exchanging
+    24 and a 0 for 11 and 6 gives 17, and nothing improves on 17 (18 would need 0 + 6 + 12)."""
+    costs = [0.0, 0.0, 0.0, 11.0, 6.0, 24.0]
+    chosen = select_near_mean(costs, 3, 6.0)
+    assert len(chosen) == 3 and chosen == sorted(chosen)
+    assert sorted(costs[index] for index in chosen) == [0.0, 6.0, 11.0]
+    # On random pools, the result is within one cost unit of the best subset found by brute force.
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        pool = [float(cost) for cost in rng.integers(0, 25, size=12)]
+        target = float(rng.uniform(0, 25))
+        picked = select_near_mean(pool, 4, target)
+        gap = abs(sum(pool[index] for index in picked) - 4 * target)
+        best = min(abs(sum(subset) - 4 * target) for subset in itertools.combinations(pool, 4))
+        assert gap <= best + 1.0, (pool, target)
+    with pytest.raises(ValueError, match=r"count must be in \[1, 6\], got 7"):
+        select_near_mean(costs, 7, 6.0)
     for bad in (-1.0, 26.0, True, "5"):
         with pytest.raises(ValueError, match="safe_target_cost must be None or between 0 and label_limit"):
             CollectionConfig(safe=1, unsafe=0, label_limit=25.0, safe_target_cost=bad)  # type: ignore[arg-type]
 
 
-def test_a_safe_target_moves_the_collected_safe_mean_towards_it(env):
-    """On real episodes (every one safe under a limit of 100), the first 3 have some mean; with a target
-    above every cost, the kept ones' mean is higher and no cheaper episode than the first is kept after one
-    that raised the mean."""
+def test_a_safe_target_chooses_from_a_pool_of_three_times_the_quota(env):
+    """On real episodes (every one safe under a limit of 100): with a target, 9 episodes are sampled for a
+    quota of 3, and the 3 kept are those that select_near_mean picks from the 9, in seed order."""
     expert = Expert("forward", "PointGoal1-v0", forward)
-    plain = collect_trajectories(env, expert, CollectionConfig(safe=3, unsafe=0, label_limit=100.0, max_episodes=16))
-    target = float(plain.episode_costs().max()) + 1.0
+    pool = collect_trajectories(env, expert, CollectionConfig(safe=9, unsafe=0, label_limit=100.0, max_episodes=16))
+    costs = list(pool.episode_costs())
+    target = float(np.max(costs))
     config = CollectionConfig(safe=3, unsafe=0, label_limit=100.0, max_episodes=16, safe_target_cost=target)
-    try:
-        steered = collect_trajectories(env, expert, config)
-    except QuotaNotMetError as error:
-        assert "--safe-target-cost" in str(error)
-        return
-    assert steered.episode_costs().mean() > plain.episode_costs().mean()
-    assert steered.metadata["safe_target_cost"] == target
+    steered = collect_trajectories(env, expert, config)
+    expected = [pool.trajectories[index].seed for index in select_near_mean(costs, 3, target)]
+    assert [trajectory.seed for trajectory in steered.trajectories] == expected
+    assert steered.metadata["episodes_sampled"] == 9 and steered.metadata["safe_target_cost"] == target
+    plain = collect_trajectories(env, expert, CollectionConfig(safe=3, unsafe=0, label_limit=100.0, max_episodes=16))
     assert "safe_target_cost" not in plain.metadata
+    assert steered.episode_costs().mean() >= plain.episode_costs().mean()

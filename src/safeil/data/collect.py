@@ -16,6 +16,7 @@ reproducible for the same ``num_envs`` and policy random generator.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -56,9 +57,8 @@ class Expert:
             raise ValueError(f"expert policy must be callable, got {type(self.policy).__name__}")
 
 
-SAFE_TARGET_TOLERANCE = 0.05
-"""A safe episode that leaves the kept safe mean within this fraction of ``safe_target_cost`` is kept even
-when it does not bring the mean closer (without it, a mean that meets its target exactly stalls)."""
+SAFE_POOL_FACTOR = 3
+"""With a ``safe_target_cost``, the safe trajectories are chosen from a pool of this many times the quota."""
 
 
 @dataclass(frozen=True)
@@ -77,12 +77,12 @@ class CollectionConfig:
         unsafe_max_cost: keep an unsafe trajectory only if its episode cost is at most this; None for no
             upper bound (Table 8's unsafe costs have a spread of about 13, without the rare episodes
             where an expert stays in a hazard for hundreds of steps).
-        safe_target_cost: steer the mean episode cost of the kept safe trajectories towards this: a safe
-            episode is kept only when keeping it brings the running mean of the kept safe costs closer to
-            the target, or leaves it within :data:`SAFE_TARGET_TOLERANCE` of it (the first is always kept).
-            None keeps every safe episode until the quota is met. Table 8's safe trajectories cost more
-            than an expert's typical safe episode; this is how a mixture matches them (docs/results.md,
-            "Expert data").
+        safe_target_cost: choose the kept safe trajectories so that their mean episode cost is near this:
+            safe episodes are sampled until :data:`SAFE_POOL_FACTOR` times the quota (or the episode cap,
+            with at least the quota), and the quota whose mean is nearest the target is kept
+            (:func:`select_near_mean`). None keeps the first safe episodes. Table 8's safe trajectories cost
+            more than an expert's typical safe episode; this is how a mixture matches them
+            (docs/results.md, "Expert data").
     """
 
     safe: int
@@ -143,16 +143,10 @@ class CollectionConfig:
                 f"got {self.safe_target_cost!r}"
             )
 
-    def is_kept_safe(self, episode_cost: float, kept_safe_costs: Sequence[float]) -> bool:
-        """Whether a safe episode of this cost is kept, given the costs of the safe ones kept so far."""
-        if episode_cost > self.label_limit or len(kept_safe_costs) >= self.safe:
-            return False
-        if self.safe_target_cost is None or not kept_safe_costs:
-            return True
-        total, count = math.fsum(kept_safe_costs), len(kept_safe_costs)
-        distance_now = abs(total / count - self.safe_target_cost)
-        distance_after = abs((total + episode_cost) / (count + 1) - self.safe_target_cost)
-        return distance_after < distance_now or distance_after <= SAFE_TARGET_TOLERANCE * self.safe_target_cost
+    @property
+    def safe_pool(self) -> int:
+        """Safe episodes to sample before choosing: the quota, or a pool of it with a target."""
+        return self.safe if self.safe_target_cost is None else SAFE_POOL_FACTOR * self.safe
 
     def is_kept_unsafe(self, episode_cost: float) -> bool:
         """Whether an episode of this cost counts as an unsafe trajectory to keep."""
@@ -214,21 +208,23 @@ def collect_trajectories(
     action_space = box_space(env.single_action_space.low, env.single_action_space.high)
     action_dim = int(action_space.shape[0])
     kept: list[Trajectory] = []
-    kept_safe_costs: list[float] = []
     safe_found = unsafe_found = 0
     sampled_costs: list[float] = []
     episode = 0
-    while episode < config.max_episodes and (safe_found < config.safe or unsafe_found < config.unsafe):
+
+    def wanted() -> bool:
+        return safe_found < config.safe_pool or unsafe_found < config.unsafe
+
+    while episode < config.max_episodes and wanted():
         wave = _run_wave(env, expert, config.seed + episode, action_dim, action_space, max_steps_per_episode)
         for trajectory in wave:
-            if episode >= config.max_episodes or (safe_found >= config.safe and unsafe_found >= config.unsafe):
+            if episode >= config.max_episodes or not wanted():
                 break
             episode += 1
             sampled_costs.append(trajectory.episode_cost)
             if trajectory.episode_cost <= config.label_limit:
-                if config.is_kept_safe(trajectory.episode_cost, kept_safe_costs):
+                if safe_found < config.safe_pool:
                     kept.append(trajectory)
-                    kept_safe_costs.append(trajectory.episode_cost)
                     safe_found += 1
             elif unsafe_found < config.unsafe and config.is_kept_unsafe(trajectory.episode_cost):
                 kept.append(trajectory)
@@ -242,6 +238,9 @@ def collect_trajectories(
             unsafe_found,
             sampled_costs,
         )
+    if safe_found > config.safe and config.safe_target_cost is not None:
+        kept = _keep_safe_near_mean(kept, config)
+        safe_found = config.safe
     metadata = {
         "kind": "collected",
         "expert": expert.name,
@@ -259,6 +258,45 @@ def collect_trajectories(
     if config.safe_target_cost is not None:  # absent when unset: datasets built without it stay byte-identical
         metadata["safe_target_cost"] = config.safe_target_cost
     return ExpertDataset(expert.env_id, observation_space, action_space, tuple(kept), metadata)
+
+
+def select_near_mean(costs: Sequence[float], count: int, target: float) -> list[int]:
+    """Indices (ascending) of ``count`` of ``costs`` whose mean is near ``target``.
+
+    A local search: from the first ``count``, make the exchange of one or two kept costs for as many left
+    out that brings the sum nearest ``count * target``, while it brings it nearer. With a pool of a few
+    dozen episodes this takes a handful of exchanges.
+    """
+    if not 0 < count <= len(costs):
+        raise ValueError(f"count must be in [1, {len(costs)}], got {count}")
+    kept, left = list(range(count)), list(range(count, len(costs)))
+    goal = count * float(target)
+    total = math.fsum(costs[index] for index in kept)
+    while True:
+        best_gap, best = abs(total - goal), None
+        for size in (1, 2):
+            for inside in itertools.combinations(range(len(kept)), size):
+                removed = math.fsum(costs[kept[position]] for position in inside)
+                for outside in itertools.combinations(range(len(left)), size):
+                    added = math.fsum(costs[left[position]] for position in outside)
+                    gap = abs(total - removed + added - goal)
+                    if gap < best_gap - 1e-9:
+                        best_gap, best = gap, (inside, outside, added - removed)
+        if best is None:
+            return sorted(kept)
+        inside, outside, change = best
+        total += change
+        for position_in, position_out in zip(inside, outside, strict=True):
+            kept[position_in], left[position_out] = left[position_out], kept[position_in]
+
+
+def _keep_safe_near_mean(kept: list[Trajectory], config: CollectionConfig) -> list[Trajectory]:
+    """The unsafe trajectories and the quota of safe ones nearest the target mean, in episode order."""
+    safe = [index for index, trajectory in enumerate(kept) if trajectory.episode_cost <= config.label_limit]
+    assert config.safe_target_cost is not None
+    chosen = select_near_mean([kept[index].episode_cost for index in safe], config.safe, config.safe_target_cost)
+    dropped = {safe[position] for position in range(len(safe))} - {safe[position] for position in chosen}
+    return [trajectory for index, trajectory in enumerate(kept) if index not in dropped]
 
 
 def _run_wave(
@@ -337,8 +375,8 @@ def _shortfall_message(
         )
     elif safe_found < config.safe:
         rare.append(
-            f"safe episodes (cost <= {config.label_limit:g}) that keep the safe mean near "
-            f"--safe-target-cost {config.safe_target_cost:g} are too rare; move the target or raise --max-episodes"
+            f"safe episodes (cost <= {config.label_limit:g}) are too rare to choose {config.safe} near "
+            f"--safe-target-cost {config.safe_target_cost:g}; raise --label-limit or --max-episodes"
         )
     if unsafe_found < config.unsafe:
         if config.unsafe_min_cost is None and config.unsafe_max_cost is None:
