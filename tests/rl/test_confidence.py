@@ -45,6 +45,8 @@ def test_the_target_is_d0_less_twice_the_tests_margin_with_a_smoothed_std() -> N
     restored.load_state_dict(target.state_dict())
     assert restored.value == second
     assert FixedCostTarget(22.5).update(np.array([0.0, 99.0])) == 22.5
+    one_margin = ConfidenceCostTarget(25.0, ConfidenceConfig(level=0.9, test_episodes=200, aim_margins=1.0))
+    assert one_margin.update(np.array([0.0, 10.0])) == pytest.approx(25.0 - t * math.sqrt(50.0) / math.sqrt(200))
 
 
 def test_a_policy_at_the_target_passes_the_test_with_the_confidence_level() -> None:
@@ -87,6 +89,7 @@ def test_the_choice_is_the_best_return_predicted_to_pass_else_the_lowest_predict
         ({"selection_episodes": 2.5}, "selection_episodes must be an integer >= 2, got 2.5"),
         ({"candidates": 0}, "candidates must be an integer >= 1, got 0"),
         ({"candidate_window": 0.0}, r"candidate_window must be a fraction in \(0, 1\], got 0.0"),
+        ({"aim_margins": -1.0}, r"aim_margins must be in \[0, 10\], got -1.0"),
     ],
 )
 def test_bad_confidence_settings_are_refused_naming_the_value(change: dict, message: str) -> None:  # type: ignore[type-arg]

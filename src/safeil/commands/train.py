@@ -72,6 +72,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "tested on held-out episodes (docs/confidence.md); default: the recipe's",
     )
     parser.add_argument(
+        "--confidence-aim",
+        type=float,
+        default=None,
+        metavar="MARGINS",
+        help="with --confidence: how many safety-test margins under d0 the multiplier aims (default 2: a "
+        "policy at the target passes the test with the confidence level; 1: half the time, leaving the rest "
+        "to the selection among candidates)",
+    )
+    parser.add_argument(
         "--no-confidence",
         action="store_true",
         help="deliver the final policy, aimed at d0 (1 - margin) with no test, as the paper does",
@@ -141,6 +150,7 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "cost_limit": config.cost_limit,
         "cost_margin": generator.cost_margin,
         "confidence": None if generator.confidence is None else generator.confidence.level,
+        "confidence_aim": None if generator.confidence is None else generator.confidence.aim_margins,
         "no_confidence": generator.confidence is None,
         "seed": generator.seed,
         "num_envs": generator.num_envs,
@@ -186,10 +196,13 @@ def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--confidence {args.confidence} and --no-confidence: choose one")
     if args.no_confidence:
         return {"confidence": None}
+    if args.confidence_aim is not None and args.confidence is None:
+        raise ValueError(f"--confidence-aim {args.confidence_aim} needs --confidence LEVEL")
     if args.confidence is not None:
         if args.cost_margin:
             raise ValueError(f"--confidence {args.confidence} and --cost-margin {args.cost_margin}: choose one")
-        return {"confidence": ConfidenceConfig(level=args.confidence)}
+        aim = {} if args.confidence_aim is None else {"aim_margins": args.confidence_aim}
+        return {"confidence": ConfidenceConfig(level=args.confidence, **aim)}
     return {}
 
 

@@ -6,10 +6,10 @@ al., 2019, "Preventing undesirable behavior of intelligent machines", Science 36
 Student-t bound of Thomas et al., 2015, "High confidence policy improvement", ICML), a run with a
 :class:`ConfidenceConfig`:
 
-1. **aims** the multiplier below d0, at ``d0 - 2 t s / sqrt(M)`` (:class:`ConfidenceCostTarget`), where
-   ``s`` is the running standard deviation of the training episodes' costs, ``M`` the safety test's
-   episodes and ``t`` the Student-t quantile at the confidence level. A policy whose cost is exactly that
-   target passes the test below with probability ``level``;
+1. **aims** the multiplier below d0, at ``d0 - 2 t s / sqrt(M)`` (:class:`ConfidenceCostTarget`; the 2 is
+   ``aim_margins``), where ``s`` is the running standard deviation of the training episodes' costs, ``M``
+   the safety test's episodes and ``t`` the Student-t quantile at the confidence level. A policy whose cost
+   is exactly that target passes the test below with probability ``level``;
 2. keeps ``candidates`` snapshots of the policy over the last ``candidate_window`` of training;
 3. **selects** one on ``selection_episodes`` held-out episodes each: the highest return among those whose
    predicted bound ``mean + 2 t s / sqrt(M)`` is <= d0 (else the lowest predicted bound);
@@ -55,6 +55,10 @@ class ConfidenceConfig:
     """Fraction of the training epochs, at its end, that the candidates span."""
     selection_episodes: int = 30
     """Held-out episodes per candidate for the selection."""
+    aim_margins: float = 2.0
+    """How many test margins ``t s / sqrt(M)`` under d0 the multiplier aims. 2: a policy at the target
+    passes the test with probability ``level``; 1: half the time, leaving the rest to the selection
+    among candidates (a higher return when the candidates' costs spread)."""
 
     def __post_init__(self) -> None:
         if isinstance(self.level, bool) or not (isinstance(self.level, int | float) and 0.5 <= self.level < 1.0):
@@ -67,6 +71,10 @@ class ConfidenceConfig:
             raise ValueError(f"candidates must be an integer >= 1, got {self.candidates!r}")
         if not (isinstance(self.candidate_window, int | float) and 0.0 < self.candidate_window <= 1.0):
             raise ValueError(f"candidate_window must be a fraction in (0, 1], got {self.candidate_window!r}")
+        if isinstance(self.aim_margins, bool) or not (
+            isinstance(self.aim_margins, int | float) and 0.0 <= self.aim_margins <= 10.0
+        ):
+            raise ValueError(f"aim_margins must be in [0, 10], got {self.aim_margins!r}")
 
     @property
     def t_quantile(self) -> float:
@@ -124,7 +132,7 @@ def choose_candidate(scores: Sequence[CandidateScore], cost_limit: float, config
 
 
 class ConfidenceCostTarget:
-    """The multiplier's target ``max(0, d0 - 2 t s / sqrt(M))`` (step 1 of the module docstring), with
+    """The multiplier's target ``max(0, d0 - aim_margins t s / sqrt(M))`` (step 1 of the module docstring), with
     ``s`` an EMA over epochs of the sample std of each epoch's episode costs (the first epoch's std to
     start)."""
 
@@ -137,7 +145,7 @@ class ConfidenceCostTarget:
     def value(self) -> float:
         if self.cost_std is None:
             return self.cost_limit
-        return max(0.0, self.cost_limit - 2.0 * self.config.test_margin(self.cost_std))
+        return max(0.0, self.cost_limit - self.config.aim_margins * self.config.test_margin(self.cost_std))
 
     def update(self, episode_costs: np.ndarray) -> float:
         """Fold in one epoch's episode costs and return the new target."""
