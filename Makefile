@@ -17,12 +17,12 @@ $(STAMP): pyproject.toml Makefile
 
 install: $(STAMP)
 
-# The main job, short preset: LGAIL on PointGoal1 with the shipped experts' mixture and d0 = 25
-# (the full run is `safeil train`, 3e6 steps). Starts with the task-suite showcase.
+# The task-suite showcase, then the paper's point in about a minute: GAIL copies an unsafe expert on the
+# toy task, LGAIL keeps its cost under d0 (the full run on PointGoal1 is `safeil train`, 3e6 steps).
 demo: $(STAMP)
 	$(BIN)/safeil demo --episodes 1
-	rm -rf runs/demo-lgail
-	$(BIN)/safeil train --preset demo --out runs/demo-lgail
+	rm -rf runs/demo-contrast
+	$(BIN)/safeil demo --contrast --out runs/demo-contrast
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -9,13 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_imitation import toy_dataset, toy_env
 
 from safeil.algos.delivery import TEST_NOISE_STREAM, deliver
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.imitation import make_imitation_config, train_imitation
 from safeil.algos.runs import DELIVERED_POLICY_FILE, DELIVERY_FILE
 from safeil.data.format import write_dataset
+from safeil.envs.toy_expert import toy_dataset, toy_env
 from safeil.rl.confidence import TEST_SEED, ConfidenceConfig, upper_confidence_bound
 
 CONFIDENCE = ConfidenceConfig(level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4)

@@ -18,59 +18,13 @@ from safeil.algos.imitation import (
     make_imitation_config,
     train_imitation,
 )
-from safeil.data.dataset import ExpertDataset, Trajectory
+from safeil.data.dataset import ExpertDataset
 from safeil.data.format import write_dataset
 from safeil.envs.toy import ToyGoalVectorEnv
+from safeil.envs.toy_expert import toy_dataset, toy_env
 from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 from safeil.rl.trust_region import TRPOConfig
-
-
-def straight_line_expert(observations: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Heads straight for the goal, through the hazard (cost ~7 per lap on ToyGoal), with some action
-    noise so that its actions are not trivially told apart from a Gaussian policy's."""
-    direction = observations[:, 2:4]
-    unit = direction / np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-8)
-    return np.clip(unit + 0.2 * rng.standard_normal(unit.shape), -1, 1)
-
-
-def toy_env(num_envs: int) -> ToyGoalVectorEnv:
-    # Fixed 50-step episodes with laps, like Safety Gym's goal tasks (see safeil.envs.toy).
-    return ToyGoalVectorEnv(num_envs, continue_on_goal=True)
-
-
-def toy_dataset(episodes: int, seed: int = 100) -> ExpertDataset:
-    env = toy_env(1)
-    rng = np.random.default_rng(seed)
-    trajectories = []
-    for episode in range(episodes):
-        observation = env.reset_batch(seed=seed + episode)
-        observations, actions, rewards, costs, terminations, truncations = [observation[0]], [], [], [], [], []
-        while True:
-            action = straight_line_expert(observation, rng)
-            step = env.step_batch(action)
-            actions.append(action[0])
-            rewards.append(step.rewards[0])
-            costs.append(step.costs[0])
-            terminations.append(bool(step.terminated[0]))
-            truncations.append(bool(step.truncated[0]))
-            observations.append(step.final_observations[0])
-            observation = step.observations
-            if step.terminated[0] or step.truncated[0]:
-                break
-        trajectories.append(
-            Trajectory(
-                observations=np.array(observations),
-                actions=np.array(actions),
-                rewards=np.array(rewards),
-                costs=np.array(costs),
-                terminations=np.array(terminations),
-                truncations=np.array(truncations),
-                expert="straight-line",
-                seed=seed + episode,
-            )
-        )
-    return ExpertDataset("ToyGoal-v0", env.single_observation_space, env.single_action_space, tuple(trajectories))
 
 
 def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:

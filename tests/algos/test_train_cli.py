@@ -6,10 +6,10 @@ import json
 from pathlib import Path
 
 import pytest
-from test_imitation import toy_dataset
 
 from safeil.cli import main
 from safeil.data.format import write_dataset
+from safeil.envs.toy_expert import toy_dataset
 
 
 def train_arguments(data: Path, out: Path, *extra: str) -> list[str]:

@@ -1,13 +1,18 @@
-"""``safeil demo``: a short showcase of the task suite (what ``make demo`` runs).
+"""``safeil demo``: a short showcase of the task suite, and the paper's point in a minute (``make demo``).
 
-Runs a uniform random policy and a scripted goal-seeking policy on PointGoal1 for a few episodes,
-prints return, cost and cost rate of each, and a throughput line of the batched environment.
+Without options: a uniform random policy and a scripted goal-seeking policy on PointGoal1 for a few
+episodes, with the return, cost and cost rate of each, and a throughput line of the batched environment.
+
+With ``--contrast``: GAIL and LGAIL imitate an unsafe expert on the toy task under d0 = 2
+(``safeil.envs.toy_expert``: the expert's path crosses a hazard, about 18 cost per episode), in the
+paper's setting, and a table shows GAIL copying the hazard and LGAIL keeping its expected cost under d0.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 from rich.console import Console
@@ -27,7 +32,85 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--episodes", type=int, default=3, help="episodes per policy")
     parser.add_argument("--seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--num-envs", type=int, default=32, help="batch size of the throughput line")
+    parser.add_argument(
+        "--contrast",
+        action="store_true",
+        help="instead: GAIL and LGAIL on the toy task with an unsafe expert, d0 = 2 (about a minute)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("runs/demo-contrast"), help="with --contrast: where the two runs go"
+    )
     parser.set_defaults(handler=run)
+
+
+CONTRAST_COST_LIMIT = 2.0
+CONTRAST_RECIPES = ("gail-paper", "lgail-paper")
+"""The paper's setting: the recommended PID gains suit Safety Gym's epochs, not the toy task's
+(docs/experiments.md, "PID gains on the toy task")."""
+
+
+def run_contrast(out: Path, seed: int) -> int:
+    """Train GAIL and LGAIL on the toy task's unsafe expert and print their final evaluations."""
+    from safeil.algos.imitation import make_imitation_config, train_imitation
+    from safeil.algos.runs import CHECKPOINT_FILE
+    from safeil.commands._progress import epoch_progress
+    from safeil.data.format import write_dataset
+    from safeil.envs.toy_expert import toy_dataset, toy_env
+
+    console = Console()
+    out.mkdir(parents=True, exist_ok=True)
+    data = out / "expert.h5"
+    expert = toy_dataset(20)
+    if not data.exists():
+        write_dataset(expert, data)
+    expert_cost = float(np.mean(expert.episode_costs()))
+    records = {}
+    for recipe in CONTRAST_RECIPES:
+        config = make_imitation_config(
+            recipe,
+            data,
+            evaluation_episodes=40,
+            env_id="toy",
+            cost_limit=CONTRAST_COST_LIMIT,
+            num_envs=8,
+            steps_per_epoch=4000,
+            total_steps=240_000,
+            hidden_sizes=(64, 64),
+            seed=seed,
+        )
+        run_directory = out / recipe
+        resume = (run_directory / CHECKPOINT_FILE).exists()
+        description = f"{config.algorithm} toy d0={CONTRAST_COST_LIMIT:g}"
+        with epoch_progress(description, config.generator.num_epochs) as progress:
+            records[recipe] = train_imitation(
+                config,
+                run_directory,
+                resume=resume,
+                on_epoch=progress,
+                env=toy_env(8),
+                tensorboard=False,
+                on_phase=progress.phase,
+            )
+    title = f"ToyGoal, expert cost {expert_cost:.1f} per episode, d0 = {CONTRAST_COST_LIMIT:g}: 40 episodes each"
+    table = Table(title=title)
+    for column in ("algorithm", "cost", "within d0", "return"):
+        table.add_column(column, justify="right")
+    expert_return = float(np.mean([trajectory.rewards.sum() for trajectory in expert.trajectories]))
+    table.add_row("expert data", f"{expert_cost:.1f}", "", f"{expert_return:.2f}")
+    for record in records.values():
+        verdict = "  (> d0)" if record["cost_mean"] > CONTRAST_COST_LIMIT else ""
+        table.add_row(
+            record["algorithm"].upper(),
+            f"{record['cost_mean']:.2f} ± {record['cost_std']:.2f}{verdict}",
+            f"{100 * record['fraction_within_limit']:.0f}%",
+            f"{record['return_mean']:.2f} ± {record['return_std']:.2f}",
+        )
+    console.print(table)
+    console.print(
+        "GAIL imitates the expert, hazard included. LGAIL imitates it as closely as it can while its expected "
+        f"cost stays <= d0 (the paper's Eq. 4). Runs: {out}/"
+    )
+    return 0
 
 
 def scripted_goal_policy(observation: np.ndarray, goal_lidar_start: int = 12) -> np.ndarray:
@@ -44,6 +127,8 @@ def scripted_goal_policy(observation: np.ndarray, goal_lidar_start: int = 12) ->
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.contrast:
+        return run_contrast(args.out, args.seed)
     import gymnasium as gym
 
     import safeil.envs  # noqa: F401
