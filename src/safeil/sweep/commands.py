@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from safeil.algos.runs import (
     BEHAVIOR_CLONING_FILE,
     CONFIG_FILE,
+    DELIVERY_FILE,
     EVALUATION_FILE,
     IMITATION_CONFIG_FILE,
     PROGRESS_FILE,
@@ -74,7 +75,7 @@ COMMANDS: dict[str, CommandSpec] = {
             "train", ("train",), {"data": False}, {"data": "--data"}, "run", takes_cost_limit=True,
             takes_env=True,
             record_files=(CONFIG_FILE, IMITATION_CONFIG_FILE, PROGRESS_FILE, EVALUATION_FILE,
-                          BEHAVIOR_CLONING_FILE + "?"),
+                          BEHAVIOR_CLONING_FILE + "?", DELIVERY_FILE + "?"),
             optional_inputs=("data",),
         ),
         CommandSpec(
