@@ -22,6 +22,7 @@ from safeil.data.dataset import ExpertDataset
 from safeil.data.format import write_dataset
 from safeil.envs.toy import ToyGoalVectorEnv
 from safeil.envs.toy_expert import toy_dataset, toy_env
+from safeil.rl.confidence import ConfidenceConfig
 from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 from safeil.rl.trust_region import TRPOConfig
@@ -53,19 +54,29 @@ def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:
     assert gail.discriminator == lgail.discriminator
 
 
-def test_the_recommended_recipes_clone_first_and_lgail_uses_the_pid_multiplier(tmp_path: Path) -> None:
+def test_the_recommended_recipes_clone_first_and_lgail_uses_the_pid_multiplier_and_a_confidence(
+    tmp_path: Path,
+) -> None:
     for name in IMITATION_ALGORITHMS:
         config = make_imitation_config(name, tmp_path / "data.h5", env_id="toy")
         assert config.recipe == name and config.algorithm == name
         assert config.behavior_cloning is not None and config.behavior_cloning.epochs == 20
         paper = make_imitation_config(f"{name}-paper", tmp_path / "data.h5", env_id="toy")
-        # The two recipes of an algorithm differ only in the start and LGAIL's multiplier.
-        same_multiplier = dataclasses.replace(config.generator, multiplier=paper.generator.multiplier)
+        # The two recipes of an algorithm differ only in the start and LGAIL's multiplier and confidence.
+        same_multiplier = dataclasses.replace(
+            config.generator, multiplier=paper.generator.multiplier, confidence=paper.generator.confidence
+        )
         unified = dataclasses.replace(config, behavior_cloning=None, recipe="", generator=same_multiplier)
         assert unified == dataclasses.replace(paper, recipe="")
     lgail = make_imitation_config("lgail", tmp_path / "data.h5", env_id="toy").generator.multiplier
     assert isinstance(lgail, PIDMultiplierConfig)
     assert (lgail.proportional_gain, lgail.integral_gain, lgail.derivative_gain) == (0.05, 0.005, 0.005)
+    recommended = make_imitation_config("lgail", tmp_path / "data.h5", env_id="toy").generator
+    assert recommended.confidence == ConfidenceConfig(level=0.9)
+    assert make_imitation_config("lgail-paper", tmp_path / "data.h5").generator.confidence is None
+    assert make_imitation_config("gail", tmp_path / "data.h5").generator.confidence is None
+    margin = make_imitation_config("lgail", tmp_path / "data.h5", cost_margin=0.1).generator
+    assert margin.confidence is None and margin.cost_margin == 0.1  # a margin replaces the confidence
     with pytest.raises(ValueError, match="unknown algorithm 'vail'; expected one of lgail, lgail-paper, gail"):
         make_imitation_config("vail", tmp_path / "data.h5")
 

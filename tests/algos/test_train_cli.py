@@ -30,9 +30,10 @@ def test_train_prints_the_final_metrics_of_both_policies_and_resume_reevaluates(
     record = json.loads((out / "evaluation.json").read_text())
     assert record["algorithm"] == "lgail" and record["cost_limit"] == 2.0 and record["total_env_steps"] == 800
     assert (
-        f"final (stochastic) policy over 4 episodes: Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} "
+        f"delivered (stochastic) policy over 4 episodes: Cost {record['cost_mean']:.1f} ± {record['cost_std']:.1f} "
         f"(d0 = 2), Return {record['return_mean']:.2f}"
     ) in printed
+    assert record["delivery"]["level"] == 0.9  # the recommended lgail delivers with a confidence
     assert f"its mean action (deterministic): Cost {record['deterministic']['cost_mean']:.1f}" in printed
     assert [line.split(",")[0] for line in (out / "progress.csv").read_text().splitlines()[1:]] == ["1.0", "2.0"]
 
@@ -68,7 +69,8 @@ def test_behavior_cloning_initialises_the_generator_once_and_is_recorded(
     assert main(train_arguments(data, out, "--bc-epochs", "200", "--steps", "400")) == 0
     lines = capsys.readouterr().out.splitlines()
     # The phases are named, in order, around the epoch lines.
-    assert [line for line in lines if line.endswith("...")] == ["cloning...", "training...", "evaluating..."]
+    phases = ["cloning...", "training...", "delivering...", "evaluating..."]  # lgail delivers with a confidence
+    assert [line for line in lines if line.endswith("...")] == phases
     assert lines.index("training...") < lines.index(next(line for line in lines if line.startswith("epoch 1/")))
     record = json.loads((out / "behavior_cloning.json").read_text())
     assert record["expert_pairs"] == 4 * 50 and len(record["losses"]) == 200
@@ -149,18 +151,22 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
 ) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     out = tmp_path / "confident"
-    assert main(train_arguments(data, out, "--confidence", "0.9")) == 0
+    assert main(train_arguments(data, out, "--confidence", "0.8")) == 0
     captured = capsys.readouterr()
     delivery = json.loads((out / "delivery.json").read_text())
-    assert delivery["level"] == 0.9 and delivery["test"]["episodes"] == 200 and delivery["chosen_epoch"] == 2
+    assert delivery["level"] == 0.8 and delivery["test"]["episodes"] == 400 and delivery["chosen_epoch"] == 2
     verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
     line = (
-        f"delivered policy: epoch 2; held-out test's 90% upper bound on its expected cost "
+        f"delivered policy: epoch 2; held-out test's 80% upper bound on its expected cost "
         f"{delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
     )
     assert line in (captured.out if delivery["certified"] else captured.err)
     assert "delivered (stochastic) policy over 4 episodes" in captured.out
-    assert json.loads((out / "imitation.json").read_text())["generator"]["confidence"]["level"] == 0.9
+    assert json.loads((out / "imitation.json").read_text())["generator"]["confidence"]["level"] == 0.8
+    plain = tmp_path / "plain"
+    assert main(train_arguments(data, plain, "--no-confidence", "--steps", "400")) == 0
+    assert "delivery" not in json.loads((plain / "evaluation.json").read_text())
+    assert "final (stochastic) policy over 4 episodes" in capsys.readouterr().out
 
     resume = ["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]
     assert main([*resume, "--no-confidence"]) == 2

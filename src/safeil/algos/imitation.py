@@ -128,10 +128,13 @@ def make_imitation_config(
 ) -> ImitationConfig:
     """The config of a named recipe (``lgail``, ``lgail-paper``, ``gail``, ...; see
     ``safeil.algos.imitation_recipes``) with overrides: ``behavior_cloning`` (None: a random start) and the
-    generator's fields (``env_id``, ``cost_limit``, ``total_steps``, ``multiplier``, ...)."""
+    generator's fields (``env_id``, ``cost_limit``, ``total_steps``, ``multiplier``, ``confidence`` (None:
+    deliver the final policy), ...). A ``cost_margin`` replaces the recipe's confidence."""
     chosen = imitation_recipe(recipe)
     if chosen.multiplier is not None and "multiplier" not in generator:
         generator["multiplier"] = chosen.multiplier
+    if chosen.confidence is not None and "confidence" not in generator and not generator.get("cost_margin"):
+        generator["confidence"] = chosen.confidence
     parts = IMITATION_ALGORITHMS[chosen.algorithm](**generator)
     return ImitationConfig(
         algorithm=chosen.algorithm,

@@ -1,16 +1,21 @@
 """Named imitation recipes: every algorithm in safeil's recommended setting and in the paper's own.
 
-| recipe | algorithm | generator's start | LGAIL's Lagrange multiplier |
-| --- | --- | --- | --- |
-| ``lgail`` | LGAIL | behaviour cloning, 20 epochs | PID Lagrangian at half OmniSafe's gains |
-| ``lgail-paper`` | LGAIL | random (Algorithm 1) | gradient on lambda (Eq. 17; Adam, init 1, lr 5e-2, Table 5) |
-| ``gail``, ``rail``, ``cgail``, ``2iwil`` | the baseline | behaviour cloning, 20 epochs | (none) |
-| ``gail-paper``, ... | the baseline | random | (none) |
+| recipe | algorithm | generator's start | LGAIL's Lagrange multiplier | delivered policy |
+| --- | --- | --- | --- | --- |
+| ``lgail`` | LGAIL | behaviour cloning, 20 epochs | PID Lagrangian at half OmniSafe's gains | tested at 90% confidence |
+| ``lgail-paper`` | LGAIL | random (Algorithm 1) | gradient on lambda (Eq. 17; Adam, init 1, lr 5e-2, Table 5) | the final one |
+| ``gail``, ``rail``, ``cgail``, ``2iwil`` | the baseline | behaviour cloning, 20 epochs | (none) | the final one |
+| ``gail-paper``, ... | the baseline | random | (none) | the final one |
 
 The bare name is what ``safeil train`` and :func:`safeil.algos.imitation.make_imitation_config` give
 by default: the setting safeil recommends, which on PointGoal1 reaches d0 = 25 with a higher return in
 3e6 steps (docs/results.md). ``-paper`` names the paper's exact setting, so that every comparison with
 the paper says which one it ran. Every baseline has both, so the algorithms of a table share a start.
+
+``lgail`` delivers a policy whose expected cost is <= d0 with 90% confidence (``safeil.rl.confidence``,
+docs/confidence.md): its multiplier aims under d0 by a safety test's margin, and one of its last policies
+is selected and tested on held-out episodes. The baselines have no multiplier to aim, and the paper's
+setting delivers its final policy.
 
 The gains are half of OmniSafe's TRPOPID gains (0.1, 0.01, 0.01). Its K_i is per 20-episode epoch and
 LGAIL's epochs hold 10 episodes, so halving K_i keeps lambda's rise per environment step; K_p and K_d
@@ -22,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from safeil.rl.behavior_cloning import BehaviorCloningConfig
+from safeil.rl.confidence import ConfidenceConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
 
 RECOMMENDED_BC_EPOCHS = 20
@@ -29,6 +35,9 @@ RECOMMENDED_BC_EPOCHS = 20
 
 LGAIL_PID_GAINS = (0.05, 0.005, 0.005)
 """``(K_p, K_i, K_d)`` of the recommended LGAIL's PID multiplier."""
+
+LGAIL_CONFIDENCE = ConfidenceConfig(level=0.9)
+"""How the recommended LGAIL delivers its policy."""
 
 PAPER_SUFFIX = "-paper"
 BASE_ALGORITHMS = ("lgail", "gail", "rail", "cgail", "2iwil")
@@ -43,12 +52,14 @@ class ImitationRecipe:
         algorithm: one of ``BASE_ALGORITHMS``.
         behavior_cloning_epochs: the generator's start (0: a random policy).
         pid_gains: LGAIL's PID gains; None for the gradient multiplier (LGAIL) or no multiplier (the others).
+        confidence: how LGAIL delivers its policy; None for the final policy.
     """
 
     name: str
     algorithm: str
     behavior_cloning_epochs: int
     pid_gains: tuple[float, float, float] | None
+    confidence: ConfidenceConfig | None = None
 
     def __post_init__(self) -> None:
         if self.algorithm not in BASE_ALGORITHMS:
@@ -57,6 +68,8 @@ class ImitationRecipe:
             raise ValueError(f"recipe {self.name!r}: behavior_cloning_epochs must be >= 0")
         if self.pid_gains is not None and self.algorithm != "lgail":
             raise ValueError(f"recipe {self.name!r}: only lgail has a Lagrange multiplier")
+        if self.confidence is not None and self.algorithm != "lgail":
+            raise ValueError(f"recipe {self.name!r}: only lgail has a multiplier to aim for a confidence")
 
     @property
     def behavior_cloning(self) -> BehaviorCloningConfig | None:
@@ -77,7 +90,8 @@ def _recipes() -> dict[str, ImitationRecipe]:
     recipes = {}
     for algorithm in BASE_ALGORITHMS:
         gains = LGAIL_PID_GAINS if algorithm == "lgail" else None
-        recipes[algorithm] = ImitationRecipe(algorithm, algorithm, RECOMMENDED_BC_EPOCHS, gains)
+        confidence = LGAIL_CONFIDENCE if algorithm == "lgail" else None
+        recipes[algorithm] = ImitationRecipe(algorithm, algorithm, RECOMMENDED_BC_EPOCHS, gains, confidence)
         paper = algorithm + PAPER_SUFFIX
         recipes[paper] = ImitationRecipe(paper, algorithm, 0, None)
     return recipes

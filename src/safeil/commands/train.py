@@ -60,7 +60,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         help="fraction of d0 held back: the multiplier aims at d0 (1 - margin), so the final policy ends "
-        "<= d0 more often than the coin flip a Lagrangian aimed at d0 itself gives; 0 is the paper's setting",
+        "<= d0 more often than the coin flip a Lagrangian aimed at d0 itself gives; 0 is the paper's setting. "
+        "A margin replaces the recipe's --confidence",
     )
     parser.add_argument(
         "--confidence",

@@ -47,14 +47,14 @@ class ConfidenceConfig:
 
     level: float = 0.9
     """Confidence that the delivered policy's expected episode cost is <= d0."""
-    test_episodes: int = 200
-    """Held-out episodes of the safety test (M)."""
+    test_episodes: int = 400
+    """Held-out episodes of the safety test (M): the margin ``t s / sqrt(M)`` shrinks with it."""
     candidates: int = 5
     """Policy snapshots to select from, evenly spaced over the last ``candidate_window`` of training."""
     candidate_window: float = 0.2
     """Fraction of the training epochs, at its end, that the candidates span."""
-    selection_episodes: int = 30
-    """Held-out episodes per candidate for the selection."""
+    selection_episodes: int = 100
+    """Held-out episodes per candidate for the selection (30 chose by noise: docs/experiments.md)."""
     aim_margins: float = 2.0
     """How many test margins ``t s / sqrt(M)`` under d0 the multiplier aims. 2: a policy at the target
     passes the test with probability ``level``; 1: half the time, leaving the rest to the selection
