@@ -2,10 +2,12 @@
 
 | recipe | algorithm | generator's start | LGAIL's Lagrange multiplier | delivered policy |
 | --- | --- | --- | --- | --- |
-| ``lgail`` | LGAIL | behaviour cloning, 20 epochs | PID Lagrangian at half OmniSafe's gains | tested at 90% confidence |
-| ``lgail-paper`` | LGAIL | random (Algorithm 1) | gradient on lambda (Eq. 17; Adam, init 1, lr 5e-2, Table 5) | the final one |
-| ``gail``, ``rail``, ``cgail``, ``2iwil`` | the baseline | behaviour cloning, 20 epochs | (none) | the final one |
+| ``lgail`` | LGAIL | BC, 20 epochs | PID Lagrangian at half OmniSafe's gains | tested at 90% confidence |
+| ``lgail-paper`` | LGAIL | random (Algorithm 1) | gradient on lambda (Eq. 17; Adam, 1, 5e-2, Table 5) | the final one |
+| ``gail``, ``rail``, ``cgail``, ``2iwil`` | the baseline | BC, 20 epochs | (none) | the final one |
 | ``gail-paper``, ... | the baseline | random | (none) | the final one |
+
+(BC: behaviour cloning on the expert pairs.)
 
 The bare name is what ``safeil train`` and :func:`safeil.algos.imitation.make_imitation_config` give
 by default: the setting safeil recommends, which on PointGoal1 reaches d0 = 25 with a higher return in
