@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 import safeil.commands
-from safeil.algos.interrupts import RunInterrupted
+from safeil.algos.interrupts import RunInterrupted, Stopped, stop_on_signals
 from safeil.algos.run_lock import RunLockedError
 from safeil.commands._arguments import HelpFormatter
 
@@ -46,6 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.debug or os.environ.get("SAFEIL_DEBUG") == "1":
         with threadpool_limits(limits=1, user_api="blas"):
             return int(args.handler(args) or 0)
+    stop_on_signals()
     try:
         # Our matrices are small (batches of tens of observations): multi-threaded BLAS only adds
         # overhead, and under load its spinning threads made rollouts 30x slower (measured).
@@ -64,6 +65,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except RunInterrupted as interrupted:
         print(f"safeil {args.command}: {interrupted}", file=sys.stderr)
+        return 130
+    except Stopped as stopped:
+        print(
+            f"safeil {args.command}: stopped by {stopped.signal_name} at once, before a checkpoint of this epoch; "
+            "files written so far are intact (a run continues from its last checkpoint with --resume)",
+            file=sys.stderr,
+        )
         return 130
 
 

@@ -109,3 +109,30 @@ def test_sigint_checkpoints_and_exits_130_then_resume_finishes_bit_identical(tmp
     assert resumed.returncode == 0, resumed.stderr
 
     assert progress_without_timings(out) == progress_without_timings(tmp_path / "whole")
+
+
+def test_sigterm_before_the_first_epoch_is_one_line_and_exit_130(tmp_path):
+    """SIGTERM while an imitation run is still cloning its start (a long behaviour cloning): no traceback and
+    no silent death, but one line and exit code 130, and no checkpoint that a resume could take for progress."""
+    import signal
+    import time
+
+    from safeil.data.format import write_dataset
+    from safeil.envs.toy_expert import toy_dataset
+
+    data = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
+    out = tmp_path / "cloning"
+    command = [sys.executable, "-m", "safeil.cli", "train", "--env", "toy", "--data", str(data), "--cost-limit", "2",
+               "--steps", "800", "--num-envs", "4", "--steps-per-epoch", "400", "--bc-epochs", "1000000",
+               "--out", str(out), "--no-progress", "--no-tensorboard"]  # fmt: skip
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "imitation.json").exists():  # the run directory is written: cloning has begun
+        assert time.monotonic() < deadline and run.poll() is None, "the run did not start"
+        time.sleep(0.05)
+    time.sleep(1.0)
+    run.send_signal(signal.SIGTERM)
+    _, error = run.communicate(timeout=120)
+    assert run.returncode == 130, error
+    assert "stopped by SIGTERM at once" in error and len(error.strip().splitlines()) == 1, error
+    assert not (out / "checkpoint.pt").exists()

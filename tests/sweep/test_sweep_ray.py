@@ -180,9 +180,11 @@ options = { steps = 400_000, num_envs = 2, steps_per_epoch = 100, hidden_sizes =
 
 
 def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    campaign = write_campaign(tmp_path, steps=100_000)
+    # Long enough that both jobs are past their start (imports, Ray's worker) on a loaded machine too; a job
+    # stopped before its first epoch says so in one line (tests/faults/test_run_directory.py).
+    campaign = write_campaign(tmp_path, steps=1_000_000)
     started = time.time()
-    output = finish(sweep(campaign, "--jobs", "2", "--budget", "15s"))
+    output = finish(sweep(campaign, "--jobs", "2", "--budget", "40s"))
     elapsed = time.time() - started
     runs = campaign.parent / "runs"
     assert "stopped" in output, output
@@ -190,7 +192,7 @@ def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: P
         log = (runs / "experts" / "toy" / job / "job.log").read_text()
         assert "stopped by SIGTERM after epoch" in log, log
         assert (runs / "experts" / "toy" / job / "checkpoint.pt").exists()
-    assert elapsed < 15 + 45, output  # Ray's start and stop, and one epoch past the deadline
+    assert elapsed < 40 + 45, output  # Ray's start and stop, and one epoch past the deadline
 
 
 def test_a_two_node_cluster_runs_jobs_on_both_nodes(tmp_path: Path) -> None:

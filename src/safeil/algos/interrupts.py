@@ -26,6 +26,27 @@ class RunInterrupted(Exception):
         self.epoch = epoch
 
 
+class Stopped(KeyboardInterrupt):
+    """SIGINT or SIGTERM outside a run's epochs (while starting, cloning, evaluating), or a second signal."""
+
+    def __init__(self, signal_name: str) -> None:
+        super().__init__(signal_name)
+        self.signal_name = signal_name
+
+
+def stop_on_signals() -> None:
+    """Make SIGINT and SIGTERM raise :class:`Stopped` (the CLI's handling outside :func:`deferred_interrupts`),
+    so that a run stopped before its first epoch says so in one line instead of dying silently."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handle(number: int, frame: FrameType | None) -> None:
+        raise Stopped(signal.Signals(number).name)
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, handle)
+
+
 class InterruptFlag:
     """The signal received while deferring, if any."""
 
