@@ -500,12 +500,17 @@ def train(
                     epochs_run += 1
                     start = time.perf_counter()
                     stopping = interrupt.signal_name is not None
-                    if stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs:
+                    checkpoint = (
+                        stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs
+                    )
+                    if checkpoint or learner.epoch in candidates:
                         state = learner_state_dict(learner, reward_source, config.env_id)
+                    if checkpoint:
                         save_checkpoint(checkpoint_path, state, keep_previous=True)
                     if learner.epoch in candidates:  # kept for the delivery (safeil.algos.delivery)
-                        state = learner_state_dict(learner, reward_source, config.env_id)
-                        save_checkpoint(candidate_file(run_directory, learner.epoch), slim_policy_state(state))
+                        path = candidate_file(run_directory, learner.epoch)
+                        path.parent.mkdir(exist_ok=True)
+                        save_checkpoint(path, slim_policy_state(state))
                     metrics["time_checkpoint"] = time.perf_counter() - start
                     log.write(metrics)
                     if on_epoch is not None:

@@ -215,10 +215,8 @@ def resolve_checkpoint(path: Path) -> Path:
 
 
 def candidate_file(run_directory: Path, epoch: int) -> Path:
-    """The candidate policy kept after ``epoch`` (the directory is created)."""
-    directory = Path(run_directory) / CANDIDATES_DIRECTORY
-    directory.mkdir(exist_ok=True)
-    return directory / f"epoch-{epoch:06d}.pt"
+    """The candidate policy kept after ``epoch``."""
+    return Path(run_directory) / CANDIDATES_DIRECTORY / f"epoch-{epoch:06d}.pt"
 
 
 class ProgressLog:

@@ -295,7 +295,7 @@ def _keep_safe_near_mean(kept: list[Trajectory], config: CollectionConfig) -> li
     safe = [index for index, trajectory in enumerate(kept) if trajectory.episode_cost <= config.label_limit]
     assert config.safe_target_cost is not None
     chosen = select_near_mean([kept[index].episode_cost for index in safe], config.safe, config.safe_target_cost)
-    dropped = {safe[position] for position in range(len(safe))} - {safe[position] for position in chosen}
+    dropped = set(safe) - {safe[position] for position in chosen}
     return [trajectory for index, trajectory in enumerate(kept) if index not in dropped]
 
 
