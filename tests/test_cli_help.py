@@ -28,6 +28,29 @@ def test_the_checker_finds_an_option_without_help():
     assert options_without_help(parser, "x") == ["x sub --silent"]
 
 
+def commands_without_description(parser: argparse.ArgumentParser, path: str) -> list[str]:
+    missing = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, subparser in action.choices.items():
+                if not (subparser.description or "").strip():
+                    missing.append(f"{path} {name}")
+                missing += commands_without_description(subparser, f"{path} {name}")
+    return missing
+
+
+def test_every_command_has_a_description():
+    assert commands_without_description(build_parser(), "safeil") == []
+
+
+def test_the_description_checker_finds_a_command_without_one():
+    parser = argparse.ArgumentParser()
+    commands = parser.add_subparsers()
+    commands.add_parser("described", description="does a thing")
+    commands.add_parser("bare", help="only a help line")
+    assert commands_without_description(parser, "x") == ["x bare"]
+
+
 def test_help_shows_defaults_except_none():
     from safeil.commands._arguments import HelpFormatter
 

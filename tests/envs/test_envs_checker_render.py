@@ -13,12 +13,17 @@ import safeil  # noqa: F401
 import safeil.envs
 from safeil.envs.render import RenderingUnavailableError
 
+# The observation space is unbounded on purpose (velocimeters, accelerometer), as in the reference; these two
+# warnings say only that. Any other warning of the checker fails the test.
+UNBOUNDED_BOX = r"A Box observation space (maximum|minimum) value is -?infinity"
+
 
 @pytest.mark.parametrize("env_id", safeil.envs.task_ids())
 def test_check_env(env_id):
     env = gym.make(f"safeil/{env_id}")
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=f".*{UNBOUNDED_BOX}", category=UserWarning)
         check_env(env.unwrapped, skip_render_check=True)
     env.close()
 

@@ -39,6 +39,12 @@ def _register_collect(commands: Any) -> None:
     collect = commands.add_parser(
         "collect",
         help="sample an expert until it gave the requested numbers of safe and unsafe trajectories",
+        description=(
+            "Run an expert (a run directory or checkpoint) on seeded episodes and keep whole trajectories until "
+            "--safe of them cost <= --label-limit and --unsafe of them cost more, then write them as one dataset "
+            "(docs/data_format.md). The safety label is only for choosing what to keep: it is recorded as "
+            "metadata, and imitation never reads it."
+        ),
         formatter_class=HelpFormatter,
     )
     collect.add_argument("--expert", type=Path, required=True, help="expert run directory or checkpoint file")
@@ -84,6 +90,10 @@ def _register_merge(commands: Any) -> None:
     merge = commands.add_parser(
         "merge",
         help="merge datasets of one environment (e.g. 3 experts -> the 45-trajectory mixture), keeping provenance",
+        description=(
+            "Concatenate the trajectories of datasets recorded on one environment into one file. Each trajectory "
+            "keeps the name of the expert that produced it, and the merged metadata lists every input's metadata."
+        ),
         formatter_class=HelpFormatter,
     )
     merge.add_argument("inputs", type=Path, nargs="+", help="dataset files to merge, in order")
@@ -118,6 +128,10 @@ def _register_info(commands: Any) -> None:
     info = commands.add_parser(
         "info",
         help="summarise a dataset: counts, return and cost per trajectory, cost histogram",
+        description=(
+            "Verify a dataset's checksum and print its environment, trajectory counts (safe and unsafe at the "
+            "label limit), episode returns and costs per expert, and a histogram of episode costs."
+        ),
         formatter_class=HelpFormatter,
     )
     info.add_argument("file", type=Path, help="dataset file")
@@ -134,7 +148,13 @@ def _register_info(commands: Any) -> None:
 
 def _register_build(commands: Any) -> None:
     build = commands.add_parser(
-        "build-recipe", help="regenerate a mixture dataset from a recipe and its experts", formatter_class=HelpFormatter
+        "build-recipe",
+        help="regenerate a mixture dataset from a recipe and its experts",
+        description=(
+            "Collect every expert's share of a recipe (seeds, counts and cost ranges fixed by the recipe) and merge "
+            "them. The same recipe and experts give the same dataset again."
+        ),
+        formatter_class=HelpFormatter,
     )
     build.add_argument("recipe", help="a shipped recipe name (see 'safeil data recipe') or a recipe JSON file")
     build.add_argument("--out", type=Path, required=True, help="dataset file to write")
@@ -151,7 +171,13 @@ def _register_build(commands: Any) -> None:
 
 def _register_recipe(commands: Any) -> None:
     recipe = commands.add_parser(
-        "recipe", help="list the shipped recipes, or print one as JSON", formatter_class=HelpFormatter
+        "recipe",
+        help="list the shipped recipes, or print one as JSON",
+        description=(
+            "Without a name, list the shipped dataset recipes with their tasks and trajectory counts; with a name, "
+            "print that recipe as JSON, ready to edit and pass to 'safeil data build-recipe'."
+        ),
+        formatter_class=HelpFormatter,
     )
     recipe.add_argument("name", nargs="?", default=None, help="recipe to print (default: list them)")
     recipe.set_defaults(handler=run_recipe)
@@ -159,7 +185,13 @@ def _register_recipe(commands: Any) -> None:
 
 def _register_export(commands: Any) -> None:
     export = commands.add_parser(
-        "export-minari", help="export a dataset to Minari (costs in infos['cost'])", formatter_class=HelpFormatter
+        "export-minari",
+        help="export a dataset to Minari (costs in infos['cost'])",
+        description=(
+            "Write a safeil dataset as a local Minari dataset (requires safeil[minari]). Per-step costs go to "
+            "infos['cost'], each episode's expert, return and cost to its episode metadata."
+        ),
+        formatter_class=HelpFormatter,
     )
     export.add_argument("file", type=Path, help="dataset file")
     export.add_argument("--dataset-id", required=True, help="Minari id, e.g. safeil/PointGoal1/mixture-v0")
@@ -174,7 +206,15 @@ def _register_export(commands: Any) -> None:
 
 
 def _register_importer(commands: Any) -> None:
-    importer = commands.add_parser("import-minari", help="import a local Minari dataset", formatter_class=HelpFormatter)
+    importer = commands.add_parser(
+        "import-minari",
+        help="import a local Minari dataset",
+        description=(
+            "Read a local Minari dataset (requires safeil[minari]) and write it as a safeil dataset. Per-step costs "
+            "are read from infos['cost']; a dataset without them is refused."
+        ),
+        formatter_class=HelpFormatter,
+    )
     importer.add_argument("dataset_id", help="Minari dataset id")
     importer.add_argument("--out", type=Path, required=True, help="dataset file to write")
     importer.add_argument(

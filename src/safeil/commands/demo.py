@@ -4,8 +4,10 @@ Without options: a uniform random policy and a scripted goal-seeking policy on P
 episodes, with the return, cost and cost rate of each, and a throughput line of the batched environment.
 
 With ``--contrast``: GAIL and LGAIL imitate an unsafe expert on the toy task under d0 = 2
-(``safeil.envs.toy_expert``: the expert's path crosses a hazard, about 18 cost per episode), in the
-paper's setting, and a table shows GAIL copying the hazard and LGAIL keeping its expected cost under d0.
+(``safeil.envs.toy_expert``: the expert's path crosses a hazard), in the paper's setting, for 2.4e5
+steps each. A table gives each one's Cost, the fraction of episodes within d0 and the Return, a sentence
+says whether this run shows the contrast, and the learning curves are written as ``safeil report`` draws
+them.
 """
 
 from __future__ import annotations
@@ -15,10 +17,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from rich.console import Console
 from rich.table import Table
 
 from safeil.commands._arguments import HelpFormatter
+from safeil.commands._console import output_console
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--contrast",
         action="store_true",
-        help="instead: GAIL and LGAIL on the toy task with an unsafe expert, d0 = 2 (about a minute)",
+        help="instead: GAIL and LGAIL on the toy task with an unsafe expert, d0 = 2",
     )
     parser.add_argument(
         "--out", type=Path, default=Path("runs/demo-contrast"), help="with --contrast: where the two runs go"
@@ -44,12 +46,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 CONTRAST_COST_LIMIT = 2.0
+CONTRAST_STEPS = 240_000
 CONTRAST_RECIPES = ("gail-paper", "lgail-paper")
 """The paper's setting: the recommended PID gains suit Safety Gym's epochs, not the toy task's
 (docs/experiments.md, "PID gains on the toy task")."""
 
 
-def run_contrast(out: Path, seed: int) -> int:
+def run_contrast(out: Path, seed: int, total_steps: int = CONTRAST_STEPS) -> int:
     """Train GAIL and LGAIL on the toy task's unsafe expert and print their final evaluations."""
     from safeil.algos.imitation import make_imitation_config, train_imitation
     from safeil.algos.runs import CHECKPOINT_FILE
@@ -57,7 +60,7 @@ def run_contrast(out: Path, seed: int) -> int:
     from safeil.data.format import write_dataset
     from safeil.envs.toy_expert import toy_dataset, toy_env
 
-    console = Console()
+    console = output_console()
     out.mkdir(parents=True, exist_ok=True)
     data = out / "expert.h5"
     expert = toy_dataset(20)
@@ -74,7 +77,7 @@ def run_contrast(out: Path, seed: int) -> int:
             cost_limit=CONTRAST_COST_LIMIT,
             num_envs=8,
             steps_per_epoch=4000,
-            total_steps=240_000,
+            total_steps=total_steps,
             hidden_sizes=(64, 64),
             seed=seed,
         )
@@ -106,11 +109,40 @@ def run_contrast(out: Path, seed: int) -> int:
             f"{record['return_mean']:.2f} ± {record['return_std']:.2f}",
         )
     console.print(table)
+    console.print(contrast_verdict(records["gail-paper"]["cost_mean"], records["lgail-paper"]["cost_mean"]))
+    figures = contrast_figures(out, expert_cost, expert_return)
+    console.print(f"Learning curves: {', '.join(str(path) for path in figures)}. Runs: {out}/")
     console.print(
-        "GAIL imitates the expert, hazard included. LGAIL imitates it as closely as it can while its expected "
-        f"cost stays <= d0 (the paper's Eq. 4). Runs: {out}/"
+        "The full runs on the paper's tasks (Tables 1 and 7, Figs. 2-10) and how to reproduce them: docs/results.md."
     )
     return 0
+
+
+def contrast_verdict(gail_cost: float, lgail_cost: float, cost_limit: float = CONTRAST_COST_LIMIT) -> str:
+    """What this short run shows, in one sentence that follows its numbers."""
+    if gail_cost > cost_limit >= lgail_cost:
+        return (
+            f"GAIL copied the expert, hazard included ({gail_cost:.2f} > d0). LGAIL imitated it as closely as it "
+            f"could while keeping its expected cost <= d0 ({lgail_cost:.2f}; the paper's Eq. 4)."
+        )
+    gail = "above" if gail_cost > cost_limit else "within"
+    lgail = "above" if lgail_cost > cost_limit else "within"
+    return (
+        f"This short run does not show the contrast: GAIL ended {gail} d0 ({gail_cost:.2f}) and LGAIL {lgail} it "
+        f"({lgail_cost:.2f}). A run this short and this small can end either way; longer runs are in docs/results.md."
+    )
+
+
+def contrast_figures(out: Path, expert_cost: float, expert_return: float) -> list[Path]:
+    """Fig. 2's panels (Cost, Cost Rate, Return) of the two runs, through ``safeil report``'s own code."""
+    from safeil.commands.report import write_reports
+    from safeil.report.runs import read_runs
+
+    runs = read_runs([out / recipe for recipe in CONTRAST_RECIPES])
+    _, paths = write_reports(
+        runs, out / "report", smooth_window=5, expert_cost=expert_cost, expert_return=expert_return
+    )
+    return [path for path in paths if path.suffix == ".png"]
 
 
 def scripted_goal_policy(observation: np.ndarray, goal_lidar_start: int = 12) -> np.ndarray:
@@ -137,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     robot, _, _ = parse_task_id(args.env)
-    console = Console()
+    console = output_console()
     env = gym.make(f"safeil/{args.env.removeprefix('safeil/')}")
     env.action_space.seed(args.seed)
     policies = {"random": lambda observation: env.action_space.sample()}

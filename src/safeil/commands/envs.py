@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from typing import Any
 
-from rich.console import Console
 from rich.table import Table
+
+from safeil.commands._console import output_console
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,6 +58,5 @@ def run(args: argparse.Namespace) -> int:
             ", ".join(row["lidar_blocks"]),
             ", ".join(row["cost_terms"]) or "-",
         )
-    # A pipe has no terminal width: give the table the width it needs rather than truncating columns.
-    Console(width=None if sys.stdout.isatty() else 200).print(table)
+    output_console().print(table)
     return 0

@@ -19,6 +19,12 @@ def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "eval",
         help="evaluate a trained policy: return and cost mean +- std, fraction within the cost limit",
+        description=(
+            "Run a trained policy (a run directory, a checkpoint or a slim policy file; a run that delivered a "
+            "policy under --confidence is evaluated on that policy) for --episodes seeded episodes and print the "
+            "episode return and cost (mean and std), the fraction of episodes within the cost limit and the cost "
+            "rate. The mean action is used unless --stochastic is given."
+        ),
         formatter_class=HelpFormatter,
     )
     parser.add_argument("run", type=Path, help="run directory or checkpoint file")

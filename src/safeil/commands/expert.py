@@ -27,12 +27,22 @@ def _hidden_sizes(text: str) -> tuple[int, ...]:
 
 
 def register(subparsers: Any) -> None:
-    parser = subparsers.add_parser("expert", help="train safe-RL experts")
+    parser = subparsers.add_parser(
+        "expert",
+        help="train safe-RL experts",
+        description="Train the safe-RL experts whose trajectories make the datasets (TRPO-Lag, PPO-Lag, CPO, "
+        "TRPO-PID), and export a trained policy.",
+    )
     expert_commands = parser.add_subparsers(dest="expert_command", metavar="SUBCOMMAND")
     expert_commands.required = True
     train = expert_commands.add_parser(
         "train",
         help="train an expert; an interrupted run continues with --resume",
+        description=(
+            "Train a safe-RL policy on a task under the cost limit d_0 (the paper's Table 3 value for the task "
+            "unless --cost-limit is given). The run directory holds config.json, progress.csv, TensorBoard logs "
+            "and a verified checkpoint after every epoch; --resume continues from it."
+        ),
         formatter_class=HelpFormatter,
     )
     train.add_argument("--env", default="PointGoal1-v0", help="environment id ('toy' for the test task)")
@@ -72,6 +82,11 @@ def register(subparsers: Any) -> None:
     export = expert_commands.add_parser(
         "export",
         help="write a run's policy as a slim checkpoint (for safeil eval / data collect) or a portable .npz",
+        description=(
+            "Write the policy of a run or checkpoint without its optimiser and critics: a slim checkpoint that "
+            "'safeil eval', 'safeil video' and 'safeil data collect' read, or with --portable a NumPy .npz of the "
+            "weights that needs neither torch nor safeil."
+        ),
         formatter_class=HelpFormatter,
     )
     export.add_argument("run", type=Path, help="run directory or checkpoint")

@@ -45,8 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.console import Console
-
+    from safeil.commands._console import output_console
     from safeil.sweep.campaign import load_campaign, parse_where
     from safeil.sweep.durations import parse_budget
     from safeil.sweep.jobs import Roots
@@ -60,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     where = parse_where(args.where or [])
     jobs = campaign.only(tuple(args.only or ()), where) if args.only or where else campaign.jobs
     roots = Roots(campaign.runs_root.resolve(), campaign.records_root.resolve())
-    console = Console(highlight=False, width=None if sys.stdout.isatty() else 140)
+    console = output_console(highlight=False)
     planned = plan_jobs(jobs, roots)
     print_plan(planned, console, every_job=args.dry_run)
     if args.dry_run:

@@ -12,11 +12,11 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._config_arguments import add_config_arguments, config_from_arguments
+from safeil.commands._console import output_console
 from safeil.tabular.study import StudyConfig, count_runs, format_table, plot_study, run_study, write_record
 
 
@@ -42,7 +42,7 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the study and write its outputs; returns the exit status."""
     config = config_from_arguments(StudyConfig, args)
-    console = Console()
+    console = output_console()
     console.print("study config: " + ", ".join(f"{item.name}={getattr(config, item.name)}" for item in fields(config)))
     start = time.perf_counter()
     with Progress(

@@ -4,8 +4,8 @@ With no options it runs safeil's recommended LGAIL recipe (``--algo lgail``: a b
 and the PID Lagrange multiplier, ``safeil.algos.imitation_recipes``) on PointGoal1 with the shipped
 experts' 45-trajectory mixture and a cost limit d0 = 25, for 3e6 environment steps. ``--algo
 lgail-paper`` is the paper's setting (random start, the gradient multiplier of Eq. 17); every baseline
-has both forms (``gail``, ``gail-paper``, ...). ``--preset demo`` is a short run (what ``make demo``
-shows). Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
+has both forms (``gail``, ``gail-paper``, ...). ``--preset demo`` is a short run (2e5 steps) that checks an
+installation end to end. Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
 (Cost, Return, fraction of episodes within d0) plus the training Cost Rate, written to
 ``RUN/evaluation.json``.
 """
