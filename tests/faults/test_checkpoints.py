@@ -22,6 +22,7 @@ from safeil.algos.runs import (
     encode_checkpoint,
     load_checkpoint,
     load_resume_checkpoint,
+    save_checkpoint,
 )
 from safeil.cli import main
 from safeil.envs.toy import ToyGoalVectorEnv
@@ -83,6 +84,19 @@ def test_a_run_keeps_its_previous_checkpoint(finished_run):
     latest = load_checkpoint(finished_run / CHECKPOINT_FILE)
     previous = load_checkpoint(finished_run / PREVIOUS_CHECKPOINT_FILE)
     assert int(latest["epoch"]) == 6 and int(previous["epoch"]) == 5
+
+
+def test_a_damaged_latest_checkpoint_never_becomes_the_previous_one(tmp_path):
+    path = tmp_path / CHECKPOINT_FILE
+    save_checkpoint(path, {"format": 1, "epoch": 1, "weights": torch.ones(3)}, keep_previous=True)
+    save_checkpoint(path, {"format": 1, "epoch": 2, "weights": torch.ones(3)}, keep_previous=True)
+    flip_middle_byte(path)
+    save_checkpoint(path, {"format": 1, "epoch": 3, "weights": torch.ones(3)}, keep_previous=True)
+    # Epoch 2's file was damaged: epoch 1 stays the previous checkpoint, epoch 3 is the latest.
+    assert int(load_checkpoint(tmp_path / PREVIOUS_CHECKPOINT_FILE)["epoch"]) == 1
+    assert int(load_checkpoint(path)["epoch"]) == 3
+    save_checkpoint(path, {"format": 1, "epoch": 4, "weights": torch.ones(3)}, keep_previous=True)
+    assert int(load_checkpoint(tmp_path / PREVIOUS_CHECKPOINT_FILE)["epoch"]) == 3
 
 
 @pytest.mark.parametrize(

@@ -74,7 +74,7 @@ class OnPolicyConfig:
     selection and test after training (``safeil.algos.delivery``). None: the final policy, aimed at
     ``cost_target``."""
     total_steps: int = 10_000_000
-    """Environment steps to train for (rounded up to whole epochs)."""
+    """Environment steps to train for: a whole number of epochs (at most 1e12)."""
     steps_per_epoch: int = 20_000
     """Environment steps per epoch, all sub-environments together (OmniSafe: 20,000)."""
     num_envs: int = 20

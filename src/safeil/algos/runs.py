@@ -101,13 +101,23 @@ def save_checkpoint(path: Path, state: dict[str, Any], keep_previous: bool = Fal
     """Atomically write a state made of tensors, numbers, strings, lists and dicts, with its checksum.
 
     With ``keep_previous``, the checkpoint already at ``path`` is kept as ``PREVIOUS_CHECKPOINT_FILE``
-    next to it; killed between the two renames, a run still has that one to resume from.
+    next to it, if it verifies; killed between the two renames, a run still has that one to resume from.
+    A damaged checkpoint at ``path`` is overwritten instead, so that it never replaces a good previous one.
     """
     content = encode_checkpoint(state)
     path = Path(path)
-    if keep_previous and path.exists():
+    if keep_previous and path.exists() and _verifies(path):
         os.replace(path, path.with_name(PREVIOUS_CHECKPOINT_FILE))
     atomic_write_bytes(path, lambda handle: handle.write(content))
+
+
+def _verifies(path: Path) -> bool:
+    """Whether the checkpoint at ``path`` loads (checksum, archive and finite values)."""
+    try:
+        decode_checkpoint(path, path.read_bytes())
+    except (CheckpointError, OSError):
+        return False
+    return True
 
 
 def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
