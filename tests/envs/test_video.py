@@ -50,3 +50,25 @@ def test_mp4_frames_size_and_cost_marker(tmp_path):
         fired = any(costs[step] > 0 for step in range(FRAME_SKIP * (index - 1), FRAME_SKIP * index))
         border = frames[index, COST_BORDER_PIXELS // 2, SIZE // 2]  # the middle of the top border
         assert is_red(border) == fired, f"frame {index}: cost fired {fired}, border pixel {border}"
+
+
+def test_renderer_set_up_is_safe_to_repeat_in_one_process(tmp_path):
+    """Three renderers one after another, and two alive at once, each drawing the same first frame."""
+    frames = []
+    for _ in range(3):
+        env = gym.make("safeil/PointGoal1-v0", render_mode="rgb_array", width=SIZE, height=SIZE)
+        env.reset(seed=0)
+        try:
+            frames.append(env.render())
+        except RenderingUnavailableError as error:
+            pytest.skip(f"no OpenGL backend for mujoco.Renderer: {error}")
+        finally:
+            env.close()
+    first, second = (gym.make("safeil/PointGoal1-v0", render_mode="rgb_array", width=SIZE, height=SIZE) for _ in "ab")
+    first.reset(seed=0)
+    second.reset(seed=0)
+    frames += [first.render(), second.render()]
+    first.close()
+    second.close()
+    assert all(np.array_equal(frame, frames[0]) for frame in frames[1:])
+    assert frames[0].std() > 0
