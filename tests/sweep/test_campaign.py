@@ -271,3 +271,29 @@ def test_every_command_line_parses_with_safeils_own_parser(tmp_path: Path) -> No
         words = command_line(job, roots, inputs)
         parsed = parser.parse_args(words)  # argparse exits (SystemExit) on a word it does not know
         assert callable(parsed.handler), words
+
+
+def test_without_ray_the_sweep_says_what_to_install(tmp_path: Path, monkeypatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    import builtins
+
+    from safeil.cli import main
+
+    real_import = builtins.__import__
+
+    def no_ray(name: str, *args, **kwargs):  # type: ignore[no-untyped-def]
+        if name == "ray" or name.startswith("ray."):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n\n[tasks.PointGoal1-v0]\ncost_limit = 25\n\n'
+        '[grids.a]\ncommand = "train"\nmatrix = { task = ["PointGoal1-v0"], algo = ["gail"], seed = [0] }\n'
+        "options = { steps = 10_000 }\n"
+    )
+    monkeypatch.setattr(builtins, "__import__", no_ray)
+    assert main(["sweep", str(campaign), "--jobs", "1"]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert error == [
+        'safeil sweep: error: safeil sweep runs on Ray, which is not installed: pip install "safeil[sweep]"'
+    ]
