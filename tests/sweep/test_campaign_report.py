@@ -47,3 +47,55 @@ def test_the_campaign_report_lists_missing_jobs_and_evaluations(tmp_path: Path, 
     assert "- `experts/toy/d1-s0`" in text and "- `experts/toy/d1-s1`" in text
     # Cost over the two seeds: mean 3.0, population std 1.0.
     assert "| toy | EXPERT | 2 | 100 | 3.0 ± 1.0 | 1.00 ± 0.00 | 50% |" in text
+
+
+def _write_train_record(
+    record: Path, algorithm: str, cost_limit: float, seed: int, cost: float, returns: float
+) -> None:
+    """A training record as a sweep commits it: the run's files and a job.json."""
+    record.mkdir(parents=True)
+    generator = {"algorithm": "trpo-lag", "env_id": "PointGoal1-v0", "cost_limit": cost_limit, "seed": seed}
+    (record / "imitation.json").write_text(json.dumps({"algorithm": algorithm, "generator": generator}))
+    (record / "config.json").write_text(json.dumps(generator))
+    (record / "progress.csv").write_text(
+        "epoch,env_steps,episode_return,episode_cost,cost_rate\n"
+        f"1,1000,{returns},{cost},0.01\n2,2000,{returns},{cost},0.01\n"
+    )
+    evaluation = {"algorithm": algorithm, "env_id": "PointGoal1-v0", "cost_limit": cost_limit, "seed": seed,
+                  "episodes": 10, "cost_mean": cost, "cost_std": 0.0, "return_mean": returns, "return_std": 0.0,
+                  "cost_rate": 0.01, "fraction_within_limit": 0.5, "finished": True}  # fmt: skip
+    (record / "evaluation.json").write_text(json.dumps(evaluation))
+    (record / "job.json").write_text("{}")
+
+
+def test_labelled_and_multi_limit_grids_get_their_own_figures(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from safeil.sweep.campaign import load_campaign
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.PointGoal1-v0]\ncost_limit = 25\n'
+        '[grids.fig10]\ncommand = "train"\nlabels = ["safe_per_expert"]\n'
+        'matrix = { task = ["PointGoal1-v0"], algo = ["gail"], safe_per_expert = [10, 100], seed = [0, 1] }\n'
+        '[grids.fig4]\ncommand = "train"\n'
+        'matrix = { task = ["PointGoal1-v0"], algo = ["lgail"], cost_limit = [10, 30], seed = [0] }\n'
+    )
+    campaign = load_campaign(tmp_path / "c.toml")
+    for job in campaign.jobs:
+        parameters = job.parameter_map
+        seed, limit = int(parameters["seed"]), float(parameters["cost_limit"])  # type: ignore[arg-type]
+        if job.grid == "fig10":
+            size = float(parameters["safe_per_expert"])  # type: ignore[arg-type]
+            cost, returns = 40.0 + size / 10 + 2 * seed, 5.0 + seed  # size 10: 41 and 43; size 100: 50 and 52
+        else:
+            cost, returns = limit - 1.0, 3.0
+        _write_train_record(campaign.records_root / job.directory, str(parameters["algo"]), limit, seed, cost, returns)
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    # Fig. 10: a row per dataset size, mean ± population std over the two seeds, never the sizes pooled.
+    assert "| PointGoal1-v0 | GAIL | 10 | 2 | 42.0 ± 1.0 † | 5.50 ± 0.50 | 50% |" in text
+    assert "| PointGoal1-v0 | GAIL | 100 | 2 | 51.0 ± 1.0 † | 5.50 ± 0.50 | 50% |" in text
+    assert (tmp_path / "out" / "fig10" / "PointGoal1-v0_by_safe_per_expert.png").is_file()
+    assert (tmp_path / "out" / "fig10" / "safe_per_expert-10").is_dir()
+    assert (tmp_path / "out" / "fig10" / "safe_per_expert-100").is_dir()
+    # Fig. 4: one figure with a curve per d0.
+    assert list((tmp_path / "out" / "fig4").glob("*_sweep_curves.png"))

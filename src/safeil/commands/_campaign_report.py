@@ -1,19 +1,24 @@
 """``safeil report CAMPAIGN.toml``: every table and figure of a campaign's finished records, in one
 ``README.md`` that puts each training grid's results beside the paper's (Tables 1 and 7) with the
-difference, the held-out evaluations per grid, and the jobs still missing (never dropped silently)."""
+difference, the held-out evaluations per grid, and the jobs still missing (never dropped silently).
+
+A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve per d0); a grid
+with ``labels`` (a dataset size, say) gets its curves per label value, never pooled across values, and the
+Fig. 10 figure and table of the final evaluation against the label (``safeil.report.by_parameter``)."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from safeil.algos.runs import EVALUATION_FILE
+from safeil.report.by_parameter import parameter_markdown_table, plot_by_parameter, summarize_by_parameter
 from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_RESULTS
-from safeil.report.runs import Run, group_runs, read_runs
+from safeil.report.runs import Run, group_runs, read_run, read_runs
 from safeil.sweep.campaign import Campaign, Job, load_campaign
 from safeil.sweep.records import read_job_record
 
@@ -91,7 +96,44 @@ def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[
     return "\n".join(lines) + "\n"
 
 
-def write_campaign_report(path: Path, out: Path, dpi: int, write_reports) -> tuple[str, list[Path]]:  # type: ignore[no-untyped-def]
+def _figure_links(paths: Sequence[Path], out: Path) -> list[str]:
+    return [f"![{path.stem}]({path.relative_to(out)})" for path in paths if path.suffix == ".png"]
+
+
+def label_sections(
+    recorded: Mapping[Path, Job], label: str, out: Path, dpi: int, write_reports
+) -> tuple[list[str], list[Path]]:  # type: ignore[no-untyped-def]
+    """A labelled training grid (``recorded``: record directory -> its job): curves per label value, then
+    the final evaluation against the label."""
+    by_value: dict[float, list[Run]] = {}
+    rows = []
+    for record, job in recorded.items():
+        run = read_run(record)
+        value = float(job.parameter_map[label])  # type: ignore[arg-type]
+        by_value.setdefault(value, []).append(run)
+        if run.evaluation is not None:
+            rows.append((run.env_id, run.algorithm, value, run.evaluation))
+    sections: list[str] = []
+    written: list[Path] = []
+    for value, runs in sorted(by_value.items()):
+        tables, paths = write_reports(runs, out / f"{label}-{value:g}", dpi=dpi)
+        written += paths
+        sections += [f"### {label} = {value:g}", "", *tables, *_figure_links(paths, out.parent), ""]
+    points = summarize_by_parameter(rows)
+    limits = {run.cost_limit for runs in by_value.values() for run in runs}
+    cost_limit = limits.pop() if len(limits) == 1 else None
+    sections += [f"### Final evaluation against {label}", "", parameter_markdown_table(points, label, cost_limit)]
+    for env_id in sorted({env for env, _ in points}):
+        by_algorithm = {algorithm: members for (env, algorithm), members in points.items() if env == env_id}
+        paths = plot_by_parameter(by_algorithm, env_id, label, cost_limit, [out / f"{env_id}_by_{label}.png"], dpi=dpi)
+        written += paths
+        sections += _figure_links(paths, out.parent)
+    return sections, written
+
+
+def write_campaign_report(
+    path: Path, out: Path, dpi: int, write_reports, write_sweep_reports
+) -> tuple[str, list[Path]]:  # type: ignore[no-untyped-def]
     """Write ``OUT/README.md`` and, per training grid, its figures and tables under ``OUT/<grid>/``."""
     campaign = load_campaign(path)
     sections = [f"# Campaign {campaign.name}: results of its finished jobs", "",
@@ -101,15 +143,24 @@ def write_campaign_report(path: Path, out: Path, dpi: int, write_reports) -> tup
         jobs = [job for job in campaign.jobs if job.grid == name]
         records, missing = _recorded(campaign, jobs)
         sections += [f"## {name} (`{grid.command.name}`): {len(records)} of {len(jobs)} jobs finished", ""]
-        if grid.command.name == "train" and records:
+        if grid.command.name == "train" and records and grid.labels:
+            recorded = {campaign.records_root / job.directory: job for job in jobs}
+            recorded = {record: recorded[record] for record in records}
+            labelled, paths = label_sections(recorded, grid.labels[0], out / name, dpi, write_reports)
+            sections += labelled
+            written += paths
+        elif grid.command.name == "train" and records:
             runs = read_runs(records)
             tables, paths = write_reports(runs, out / name, dpi=dpi)
             written += paths
             for (env_id, cost_limit), by_algorithm in group_runs(runs).items():
                 comparison = paper_comparison(env_id, cost_limit, by_algorithm)
                 sections += [comparison] if comparison else []
-            sections += tables
-            sections += [f"![{path.stem}]({path.relative_to(out)})" for path in paths if path.suffix == ".png"]
+            sections += tables + _figure_links(paths, out)
+            if len({run.cost_limit for run in runs}) > 1:  # Fig. 4 / Fig. 9: a curve per d0
+                tables, paths = write_sweep_reports(runs, out / name, dpi=dpi)
+                written += paths
+                sections += tables + _figure_links(paths, out)
         elif grid.command.name == "eval" and records:
             sections.append(evaluation_table(campaign, jobs, records))
         elif records:

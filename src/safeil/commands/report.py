@@ -261,7 +261,7 @@ def run_report(args: argparse.Namespace) -> int:
         out = args.out if args.out != Path("reports") else Path("reports") / args.run_dirs[0].stem
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ReportWarning)  # the report lists missing jobs itself
-            text, written = write_campaign_report(args.run_dirs[0], out, args.dpi, write_reports)
+            text, written = write_campaign_report(args.run_dirs[0], out, args.dpi, write_reports, write_sweep_reports)
         print(text)
         for path in written:
             print(f"wrote {path}")
