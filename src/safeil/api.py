@@ -12,9 +12,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.evaluation import EvaluationResult, PolicyMetadata
+from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_SEED, EvaluationResult, PolicyMetadata
 from safeil.algos.evaluation import load_policy as _load_policy
-from safeil.algos.imitation_recipes import IMITATION_RECIPES, ImitationRecipe
+from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS, ImitationRecipe
 from safeil.envs.protocol import SafeVectorEnv
 
 TrainingCallback = Callable[[dict[str, float]], None]
@@ -42,11 +42,11 @@ def train(
     env: str | SafeVectorEnv | Callable[[], Any] = "PointGoal1-v0",
     recipe: str = "lgail",
     cost_limit: float = 25.0,
-    steps: int = 3_000_000,
+    steps: int = RUN_LENGTHS["full"].total_steps,
     out: str | Path = "runs/api",
     seed: int = 0,
-    num_envs: int = 10,
-    steps_per_epoch: int = 10_000,
+    num_envs: int = RUN_LENGTHS["full"].num_envs,
+    steps_per_epoch: int = RUN_LENGTHS["full"].steps_per_epoch,
     resume: bool = False,
     on_epoch: TrainingCallback | None = None,
     tensorboard: bool = True,
@@ -119,9 +119,9 @@ def load_policy(
 def evaluate(
     policy: str | Path | Callable[[Any], Any],
     env: str | SafeVectorEnv | Callable[[], Any] = "PointGoal1-v0",
-    episodes: int = 30,
+    episodes: int = EVALUATION_EPISODES,
     cost_limit: float = 25.0,
-    seed: int = 10_000,
+    seed: int = EVALUATION_SEED,
     num_envs: int = 10,
     deterministic: bool = True,
 ) -> EvaluationResult:

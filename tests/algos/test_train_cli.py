@@ -179,3 +179,19 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
         assert main(train_arguments(data, tmp_path / "refused", *extra)) == 2
         error = capsys.readouterr().err
         assert message in error and len(error.strip().splitlines()) == 1, error
+
+
+def test_the_cost_limit_defaults_to_the_papers_for_the_task(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    # Paper Table 3: PointButton1's d0 is 60, so the default run directory says d60.
+    assert main(["train", "--env", "PointButton1-v0", "--resume", "--no-progress"]) == 2
+    assert "lgail-PointButton1-d60-s0" in capsys.readouterr().err
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    arguments = train_arguments(data, tmp_path / "run")
+    del arguments[arguments.index("--cost-limit") : arguments.index("--cost-limit") + 2]
+    assert main(arguments) == 2
+    error = capsys.readouterr().err.strip()
+    assert error.startswith("safeil train: error: no default cost limit for 'toy' (the paper gives one for PointGoal1")
+    assert error.endswith("pass --cost-limit") and len(error.splitlines()) == 1

@@ -37,6 +37,16 @@ EXPERT_COST_LIMITS: dict[str, float] = {
 }
 
 
+def paper_cost_limit(env_id: str) -> float:
+    """The paper's cost limit d0 for ``env_id`` (Table 3; its imitation results use the same limits)."""
+    if env_id in EXPERT_COST_LIMITS:
+        return EXPERT_COST_LIMITS[env_id]
+    raise ValueError(
+        f"no default cost limit for {env_id!r} (the paper gives one for {', '.join(EXPERT_COST_LIMITS)}); "
+        "pass --cost-limit"
+    )
+
+
 # numpy's legacy seeding, which every environment's layout stream uses, takes 32-bit seeds.
 MAX_SEED = 2**32 - 1
 # A trillion steps: far beyond any run (the paper's longest is 1e7), and a guard against 1e40 typed for 1e4.

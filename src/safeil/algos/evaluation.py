@@ -60,12 +60,18 @@ class EvaluationResult:
         }
 
 
+EVALUATION_SEED = 10_000
+"""Reset seed of the first evaluation episode (episode k: seed + k), unless one is given."""
+EVALUATION_EPISODES = 30
+"""Episodes of a final evaluation (training's and ``safeil eval``'s), unless a number is given."""
+
+
 def evaluate_policy(
     env: SafeVectorEnv,
     policy: PolicyFunction,
     episodes: int,
     cost_limit: float,
-    seed: int = 10_000,
+    seed: int = EVALUATION_SEED,
     max_steps_per_episode: int = 100_000,
 ) -> EvaluationResult:
     """Run ``policy`` (raw observations ``[N, D]`` -> actions ``[N, A]``) for ``episodes`` episodes.

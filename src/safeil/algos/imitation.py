@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
+from safeil.algos.evaluation import EVALUATION_EPISODES
 from safeil.algos.imitation_recipes import imitation_recipe
 from safeil.algos.imitation_reward import DiscriminatorReward
 from safeil.algos.runs import (
@@ -67,7 +68,7 @@ class ImitationConfig:
     """RAIL's fixed weight on the cost subtracted from the imitation reward (appendix C: 5)."""
     filter_by_episode_cost: bool = False
     """2IWIL/IC-GAIL: imitate only the trajectories whose recorded episode cost is <= d0."""
-    evaluation_episodes: int = 30
+    evaluation_episodes: int = EVALUATION_EPISODES
     """Episodes of the final evaluation (paper: 30)."""
     behavior_cloning: BehaviorCloningConfig | None = None
     """Initialise the generator by behaviour cloning on the expert pairs (None: the paper's random init)."""
@@ -122,7 +123,7 @@ def make_imitation_config(
     recipe: str,
     data_path: str | Path,
     discriminator: DiscriminatorConfig | None = None,
-    evaluation_episodes: int = 30,
+    evaluation_episodes: int = EVALUATION_EPISODES,
     behavior_cloning: BehaviorCloningConfig | None | Literal["recipe"] = "recipe",
     **generator: Any,
 ) -> ImitationConfig:

@@ -112,3 +112,21 @@ def imitation_recipe(name: str) -> ImitationRecipe:
     if name not in IMITATION_RECIPES:
         raise ValueError(f"unknown algorithm {name!r}; expected one of {', '.join(IMITATION_RECIPES)}")
     return IMITATION_RECIPES[name]
+
+
+@dataclass(frozen=True)
+class RunLength:
+    """How long an imitation run is, and how its epochs are made (``num_envs`` episodes of the task's length)."""
+
+    total_steps: int
+    num_envs: int
+    steps_per_epoch: int
+
+
+RUN_LENGTHS: dict[str, RunLength] = {
+    # The paper's scale: 3e6 steps (its PointGoal1 curves), 10 environments x 1000-step episodes per epoch.
+    "full": RunLength(total_steps=3_000_000, num_envs=10, steps_per_epoch=10_000),
+    # A few minutes on a laptop: enough to check an installation and watch lambda react, not to converge.
+    "demo": RunLength(total_steps=200_000, num_envs=10, steps_per_epoch=10_000),
+}
+"""``safeil train --preset`` and the defaults of ``safeil.train``."""

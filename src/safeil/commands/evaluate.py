@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_SEED
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import non_negative_int as _count
@@ -28,13 +29,13 @@ def register(subparsers: Any) -> None:
         formatter_class=HelpFormatter,
     )
     parser.add_argument("run", type=Path, help="run directory or checkpoint file")
-    parser.add_argument("--episodes", type=_positive_int, default=30, help="evaluation episodes")
+    parser.add_argument("--episodes", type=_positive_int, default=EVALUATION_EPISODES, help="evaluation episodes")
     parser.add_argument("--env", default=None, help="environment id (default: the checkpoint's)")
     parser.add_argument("--cost-limit", type=_limit, default=None, help="default: the training cost limit")
     parser.add_argument(
         "--num-envs", type=_positive_int, default=10, help="episodes run in parallel (capped at --episodes)"
     )
-    parser.add_argument("--seed", type=_count, default=10_000, help="reset seed of the evaluation episodes")
+    parser.add_argument("--seed", type=_count, default=EVALUATION_SEED, help="reset seed of the evaluation episodes")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean action")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run_eval)

@@ -9,7 +9,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.config import ALGORITHMS, EXPERT_COST_LIMITS, config_from_json, config_to_json, make_config
+from safeil.algos.config import (
+    ALGORITHMS,
+    OnPolicyConfig,
+    config_from_json,
+    config_to_json,
+    make_config,
+    paper_cost_limit,
+)
 from safeil.algos.environments import make_env
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, write_json_atomic
 from safeil.commands._arguments import HelpFormatter
@@ -53,24 +60,37 @@ def register(subparsers: Any) -> None:
     train.add_argument(
         "--cost-margin",
         type=float,
-        default=0.0,
+        default=OnPolicyConfig.cost_margin,
         help="fraction of d_0 held back: the multiplier aims at d_0 (1 - margin), so the final policy ends "
         "<= d_0 more often than the coin flip a Lagrangian aimed at d_0 itself gives; 0 is the paper's setting",
     )
-    train.add_argument("--steps", type=_step_count, default=10_000_000, help="environment steps")
-    train.add_argument("--seed", type=_count, default=0, help="seed of networks, action noise and environments")
-    train.add_argument("--out", type=Path, required=True, help="run directory")
-    train.add_argument("--num-envs", type=_positive_int, default=20, help="parallel environments (one batched env)")
+    train.add_argument("--steps", type=_step_count, default=OnPolicyConfig.total_steps, help="environment steps")
     train.add_argument(
-        "--steps-per-epoch", type=_positive_int, default=20_000, help="steps per epoch, all envs together"
+        "--seed", type=_count, default=OnPolicyConfig.seed, help="seed of networks, action noise and environments"
+    )
+    train.add_argument("--out", type=Path, required=True, help="run directory")
+    train.add_argument(
+        "--num-envs",
+        type=_positive_int,
+        default=OnPolicyConfig.num_envs,
+        help="parallel environments (one batched env)",
     )
     train.add_argument(
-        "--hidden-sizes", type=_hidden_sizes, default=(256, 256), help="policy and critic layer sizes, e.g. 256,256"
+        "--steps-per-epoch",
+        type=_positive_int,
+        default=OnPolicyConfig.steps_per_epoch,
+        help="steps per epoch, all envs together",
+    )
+    train.add_argument(
+        "--hidden-sizes",
+        type=_hidden_sizes,
+        default=OnPolicyConfig.hidden_sizes,
+        help="policy and critic layer sizes, e.g. 256,256",
     )
     train.add_argument(
         "--torch-threads",
         type=_positive_int,
-        default=1,
+        default=OnPolicyConfig.torch_threads,
         help="torch threads for the updates (1 is fastest on a busy 2-core machine)",
     )
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
@@ -100,11 +120,7 @@ def register(subparsers: Any) -> None:
 
 
 def _cost_limit(args: argparse.Namespace) -> float:
-    if args.cost_limit is not None:
-        return float(args.cost_limit)
-    if args.env in EXPERT_COST_LIMITS:
-        return EXPERT_COST_LIMITS[args.env]
-    raise ValueError(f"no default cost limit for {args.env!r}; pass --cost-limit")
+    return float(args.cost_limit) if args.cost_limit is not None else paper_cost_limit(args.env)
 
 
 def run_train(args: argparse.Namespace) -> int:

@@ -2,7 +2,8 @@
 
 With no options it runs safeil's recommended LGAIL recipe (``--algo lgail``: a behaviour-cloned start
 and the PID Lagrange multiplier, ``safeil.algos.imitation_recipes``) on PointGoal1 with the shipped
-experts' 45-trajectory mixture and a cost limit d0 = 25, for 3e6 environment steps. ``--algo
+experts' 45-trajectory mixture and the paper's cost limit for the task (d0 = 25 on PointGoal1; Table 3),
+for 3e6 environment steps. ``--algo
 lgail-paper`` is the paper's setting (random start, the gradient multiplier of Eq. 17); every baseline
 has both forms (``gail``, ``gail-paper``, ...). ``--preset demo`` is a short run (2e5 steps) that checks an
 installation end to end. Runs are resumable (``--resume``) and end with a 30-episode evaluation of the final policy
@@ -23,16 +24,10 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import step_count as _step_count
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
-PRESETS: dict[str, dict[str, Any]] = {
-    # The paper-scale run: 3e6 steps (the paper's PointGoal1 curves), 10 envs x 1000-step episodes per epoch.
-    "full": {"steps": 3_000_000, "num_envs": 10, "steps_per_epoch": 10_000},
-    # A few minutes on a laptop: enough to watch lambda react to the cost, not to converge.
-    "demo": {"steps": 200_000, "num_envs": 10, "steps_per_epoch": 10_000},
-}
-
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from safeil.algos.imitation_recipes import IMITATION_RECIPES
+    from safeil.algos.evaluation import EVALUATION_EPISODES
+    from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS
 
     parser = subparsers.add_parser(
         "train",
@@ -54,7 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="expert dataset (HDF5, see docs/data_format.md); default: the shipped mixture for --env, "
         "built from the shipped experts on first use",
     )
-    parser.add_argument("--cost-limit", type=float, default=25.0, help="the prescribed cost limit d0")
+    parser.add_argument(
+        "--cost-limit", type=float, default=None, help="the prescribed cost limit d0; default: the paper's for --env"
+    )
     parser.add_argument(
         "--cost-margin",
         type=float,
@@ -104,7 +101,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the PID multiplier's gains K_p K_i K_d (default: the recommended recipe's, half OmniSafe's "
         "0.1 0.01 0.01)",
     )
-    parser.add_argument("--preset", choices=sorted(PRESETS), default="full", help="run length preset")
+    parser.add_argument("--preset", choices=sorted(RUN_LENGTHS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
     parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
     parser.add_argument(
@@ -119,7 +116,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "does; the clone's own evaluation goes to RUN/behavior_cloning.json",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
-    parser.add_argument("--eval-episodes", type=int, default=30, help="episodes of the final evaluation")
+    parser.add_argument(
+        "--eval-episodes", type=int, default=EVALUATION_EPISODES, help="episodes of the final evaluation"
+    )
     parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
@@ -207,17 +206,17 @@ def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
     return {}
 
 
-def _new_config(args: argparse.Namespace) -> Any:
+def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     """The config of a new run: the recipe of ``--algo``, the preset, and the options that override them."""
     from safeil.algos.imitation import make_imitation_config
-    from safeil.algos.imitation_recipes import imitation_recipe
+    from safeil.algos.imitation_recipes import RUN_LENGTHS, imitation_recipe
     from safeil.data.shipped import default_dataset, shipped_reference
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
 
-    preset = dict(PRESETS[args.preset])
-    for key in ("steps", "num_envs", "steps_per_epoch"):
-        if getattr(args, key) is not None:
-            preset[key] = getattr(args, key)
+    preset = RUN_LENGTHS[args.preset]
+    total_steps = args.steps if args.steps is not None else preset.total_steps
+    num_envs = args.num_envs if args.num_envs is not None else preset.num_envs
+    steps_per_epoch = args.steps_per_epoch if args.steps_per_epoch is not None else preset.steps_per_epoch
     multiplier = _multiplier_override(args, imitation_recipe(args.algo))
     confidence = _confidence_override(args)
     if args.data is None:
@@ -234,11 +233,11 @@ def _new_config(args: argparse.Namespace) -> Any:
         evaluation_episodes=args.eval_episodes,
         behavior_cloning=behavior_cloning,
         env_id=args.env,
-        cost_limit=args.cost_limit,
+        cost_limit=cost_limit,
         cost_margin=args.cost_margin,
-        total_steps=preset["steps"],
-        num_envs=preset["num_envs"],
-        steps_per_epoch=preset["steps_per_epoch"],
+        total_steps=total_steps,
+        num_envs=num_envs,
+        steps_per_epoch=steps_per_epoch,
         seed=args.seed,
         **multiplier,
         **confidence,
@@ -271,11 +270,15 @@ def _print_record(record: dict[str, Any], cost_limit: float) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from safeil.algos.config import paper_cost_limit
     from safeil.algos.imitation import train_imitation
     from safeil.commands._progress import epoch_progress
 
-    out = args.out or default_run_directory(args.algo, args.env, args.cost_limit, args.seed)
-    config, completed = _resumed_config(args, out) if args.resume else (_new_config(args), 0)
+    def cost_limit() -> float:
+        return args.cost_limit if args.cost_limit is not None else paper_cost_limit(args.env)
+
+    out = args.out or default_run_directory(args.algo, args.env, cost_limit(), args.seed)
+    config, completed = _resumed_config(args, out) if args.resume else (_new_config(args, cost_limit()), 0)
     generator = config.generator
     with epoch_progress(
         f"{config.algorithm} {generator.env_id} d0={config.cost_limit:g}",

@@ -41,9 +41,9 @@ def total_steps(job: Job, command_line: Sequence[str]) -> int | None:
     args = build_parser().parse_args(list(command_line))
     if args.steps is not None:
         return int(args.steps)
-    from safeil.commands.train import PRESETS
+    from safeil.algos.imitation_recipes import RUN_LENGTHS
 
-    return int(PRESETS[args.preset]["steps"])
+    return RUN_LENGTHS[args.preset].total_steps
 
 
 def logged_steps_and_seconds(run_directory: Path) -> tuple[float, float]:
