@@ -17,16 +17,18 @@ import json
 from pathlib import Path
 from statistics import mean
 
+from safeil.algos.runs import BEHAVIOR_CLONING_FILE, EVALUATION_FILE, PROGRESS_FILE
+
 
 def _json(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
 def run_row(directory: Path) -> dict[str, float | None]:
-    clone = _json(directory / "behavior_cloning.json")
-    final = _json(directory / "evaluation.json")
+    clone = _json(directory / BEHAVIOR_CLONING_FILE)
+    final = _json(directory / EVALUATION_FILE)
     hundred = _json(directory / "evaluation_100_stochastic.json")
-    with (directory / "progress.csv").open() as handle:
+    with (directory / PROGRESS_FILE).open() as handle:
         rows = list(csv.DictReader(handle))
     last = rows[-30:]
     return {

@@ -26,12 +26,13 @@ from pathlib import Path
 from safeil.algos.environments import make_env
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.policy_files import export_policy
+from safeil.algos.runs import CONFIG_FILE, EVALUATION_FILE, PROGRESS_FILE
 
 PHASES = ("time_env", "time_rollout", "time_reward", "time_advantages", "time_policy", "time_critic", "time_epoch")
 
 
 def training_summary(run: Path) -> dict[str, object]:
-    rows = list(csv.DictReader((run / "progress.csv").open()))
+    rows = list(csv.DictReader((run / PROGRESS_FILE).open()))
     totals = {phase: sum(float(row[phase]) for row in rows if row.get(phase)) for phase in PHASES}
     last = rows[-1]
     return {
@@ -60,13 +61,13 @@ def main() -> int:
     for run in args.runs:
         policy, metadata = load_policy(run)
         env_id = metadata.env_id
-        number = int(json.loads((run / "config.json").read_text())["seed"]) + 1
+        number = int(json.loads((run / CONFIG_FILE).read_text())["seed"]) + 1
         target = args.out / env_id / f"expert-{number}.pt"
         export_policy(run, target)
         env = make_env(env_id, 10)
         result = evaluate_policy(env, policy, args.episodes, metadata.cost_limit, seed=args.seed)
         env.close()
-        config = json.loads((run / "config.json").read_text())
+        config = json.loads((run / CONFIG_FILE).read_text())
         record = {
             "name": f"expert-{number}",
             "file": str(target.relative_to(args.out.parent)),
@@ -82,7 +83,7 @@ def main() -> int:
         experts.append(record)
         record_directory = args.out / env_id / f"expert-{number}"
         record_directory.mkdir(parents=True, exist_ok=True)
-        for name in ("config.json", "progress.csv"):
+        for name in (CONFIG_FILE, PROGRESS_FILE):
             shutil.copyfile(run / name, record_directory / name)
         evaluation = {
             **result.summary(),
@@ -93,7 +94,7 @@ def main() -> int:
             "cost_rate": record["training"]["final_epoch"]["cost_rate"],  # type: ignore[index]
             "finished": True,
         }
-        (record_directory / "evaluation.json").write_text(json.dumps(evaluation, indent=2) + "\n")
+        (record_directory / EVALUATION_FILE).write_text(json.dumps(evaluation, indent=2) + "\n")
         summary = result.summary()
         print(
             f"{record['name']} ({run}): return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
