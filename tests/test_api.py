@@ -29,3 +29,15 @@ def test_import_safeil_gives_the_api_names() -> None:
     assert safeil.RECIPES["lgail-paper"].behavior_cloning_epochs == 0
     with pytest.raises(AttributeError, match="no attribute 'trian'"):
         safeil.trian  # noqa: B018
+
+
+def test_train_defaults_follow_the_task_and_a_custom_env_needs_data_and_a_limit(tmp_path: Path) -> None:
+    from safeil.envs.toy import ToyGoalVectorEnv
+
+    # "toy" has neither shipped experts nor a paper d0: each default names what is missing.
+    with pytest.raises(ValueError, match="no shipped expert mixture for 'toy'"):
+        safeil.train(env="toy", cost_limit=1.0, out=tmp_path / "a")
+    with pytest.raises(ValueError, match="no default cost limit for 'toy'"):
+        safeil.train("some.h5", env="toy", out=tmp_path / "b")
+    with pytest.raises(ValueError, match="give data .* and cost_limit"):
+        safeil.train(env=ToyGoalVectorEnv(num_envs=2), out=tmp_path / "c")

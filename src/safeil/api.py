@@ -38,10 +38,10 @@ def _vector_env(env: str | SafeVectorEnv | Callable[[], Any], num_envs: int) -> 
 
 
 def train(
-    data: str | Path,
+    data: str | Path | None = None,
     env: str | SafeVectorEnv | Callable[[], Any] = "PointGoal1-v0",
     recipe: str = "lgail",
-    cost_limit: float = 25.0,
+    cost_limit: float | None = None,
     steps: int = RUN_LENGTHS["full"].total_steps,
     out: str | Path = "runs/api",
     seed: int = 0,
@@ -55,11 +55,13 @@ def train(
     """Imitate the experts of ``data`` under the cost limit ``cost_limit`` and evaluate the result.
 
     Args:
-        data: an expert dataset (``safeil.data`` HDF5 file; ``safeil data`` builds and imports them).
+        data: an expert dataset (``safeil.data`` HDF5 file; ``safeil data`` builds and imports them); None:
+            the shipped mixture of ``env`` (an id with shipped experts), built on first use.
         env: an environment id (``"PointGoal1-v0"``), a batched safeil env, or a constructor of one
             Gymnasium environment that reports its cost in ``info["cost"]`` (``num_envs`` copies are made).
         recipe: a name of :data:`RECIPES` (``lgail`` recommended, ``lgail-paper`` the paper's setting, ...).
-        cost_limit: the prescribed d0 on the expected episode cost.
+        cost_limit: the prescribed d0 on the expected episode cost; None: the paper's for ``env`` (an id of
+            its Table 3), as ``safeil train`` does.
         steps: environment steps (a multiple of ``steps_per_epoch``).
         out: the run directory (``config.json``, ``progress.csv``, checkpoints, ``evaluation.json``).
         seed: seed of networks, noise and environments.
@@ -84,6 +86,10 @@ def train(
 
     if isinstance(overrides.get("confidence"), int | float):
         overrides["confidence"] = ConfidenceConfig(level=float(overrides["confidence"]))
+    if isinstance(env, str):
+        data, cost_limit = _task_defaults(env, data, cost_limit)
+    elif data is None or cost_limit is None:
+        raise ValueError("train: with your own env, give data (an expert dataset) and cost_limit (d0)")
     env_id, vector = _vector_env(env, num_envs)
     imitation_keys = {
         key: overrides.pop(key) for key in ("behavior_cloning", "evaluation_episodes") if key in overrides
@@ -104,6 +110,18 @@ def train(
         return train_imitation(config, Path(out), resume=resume, on_epoch=on_epoch, tensorboard=tensorboard, env=vector)
     finally:
         vector.close()
+
+
+def _task_defaults(env_id: str, data: str | Path | None, cost_limit: float | None) -> tuple[str | Path, float]:
+    """The shipped mixture and the paper's d0 of a task, where they are not given."""
+    from safeil.algos.config import paper_cost_limit
+    from safeil.data.shipped import default_dataset, shipped_reference
+
+    short = env_id.removeprefix("safeil/")
+    if data is None:
+        default_dataset(short)  # built now, on first use, rather than inside the run
+        data = shipped_reference(short)
+    return data, float(cost_limit) if cost_limit is not None else paper_cost_limit(short)
 
 
 def load_policy(
