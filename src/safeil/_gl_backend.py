@@ -15,6 +15,11 @@ import sys
 BACKENDS = (("egl", "EGL"), ("osmesa", "OSMesa"))
 
 
+class RenderingUnavailableError(RuntimeError):
+    """No OpenGL backend could be created (defined here, beside the choice, so that importing it needs no
+    MuJoCo)."""
+
+
 def choose_backend(environ: dict[str, str] | os._Environ[str] = os.environ, platform: str = sys.platform) -> str | None:
     """Set ``environ["MUJOCO_GL"]`` as described above; return the backend chosen, or None."""
     if "MUJOCO_GL" in environ or platform != "linux" or environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY"):

@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 
 import safeil.commands
+from safeil._gl_backend import RenderingUnavailableError
 from safeil.algos.interrupts import RunInterrupted, Stopped, stop_on_signals
 from safeil.algos.run_lock import RunLockedError
 from safeil.commands._arguments import HelpFormatter
@@ -38,6 +39,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def mujoco_import_problem() -> str | None:
+    """Why MuJoCo cannot be imported here, in one line, or None. MuJoCo refuses to import at all when
+    ``MUJOCO_GL`` names a backend it does not know, which would otherwise end every command in a traceback."""
+    try:
+        import mujoco  # noqa: F401
+    except RuntimeError as error:
+        return f"{error}; unset MUJOCO_GL to let safeil choose EGL or OSMesa, or set it to egl, osmesa or glfw"
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from threadpoolctl import threadpool_limits
 
@@ -47,12 +58,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         with threadpool_limits(limits=1, user_api="blas"):
             return int(args.handler(args) or 0)
     stop_on_signals()
+    backend_problem = mujoco_import_problem()
+    if backend_problem is not None:
+        print(f"safeil {args.command}: error: {backend_problem}", file=sys.stderr)
+        return 2
     try:
         # Our matrices are small (batches of tens of observations): multi-threaded BLAS only adds
         # overhead, and under load its spinning threads made rollouts 30x slower (measured).
         with threadpool_limits(limits=1, user_api="blas"):
             return int(args.handler(args) or 0)
-    except (ValueError, FileNotFoundError, KeyError, RunLockedError) as error:
+    except (ValueError, FileNotFoundError, KeyError, RunLockedError, RenderingUnavailableError) as error:
         print(f"safeil {args.command}: error: {error}", file=sys.stderr)
         return 2
     except MemoryError:

@@ -26,3 +26,17 @@ def test_headless_prefers_egl_then_osmesa(monkeypatch):
     found = set()
     environ = {}
     assert choose_backend(environ, "linux") is None and environ == {}
+
+
+def test_a_backend_mujoco_does_not_know_is_one_line_not_a_traceback():
+    import os
+    import subprocess
+    import sys
+
+    environment = {**os.environ, "MUJOCO_GL": "not-a-backend"}
+    result = subprocess.run([sys.executable, "-m", "safeil.cli", "envs", "--json"], env=environment,
+                            capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert result.returncode == 2 and result.stdout == ""
+    (line,) = result.stderr.strip().splitlines()
+    assert line.startswith("safeil envs: error: invalid value for environment variable MUJOCO_GL: not-a-backend")
+    assert "unset MUJOCO_GL" in line

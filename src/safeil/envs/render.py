@@ -11,11 +11,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from safeil._gl_backend import RenderingUnavailableError
 from safeil.envs.engine import SafetyNavEngine
-
-
-class RenderingUnavailableError(RuntimeError):
-    """No OpenGL backend could be created."""
 
 
 class WorldRenderer:
