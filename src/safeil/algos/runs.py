@@ -112,16 +112,16 @@ def save_checkpoint(path: Path, state: dict[str, Any], keep_previous: bool = Fal
 
 
 def _verifies(path: Path) -> bool:
-    """Whether the checkpoint at ``path`` loads (checksum, archive and finite values)."""
+    """Whether the checkpoint at ``path`` passes its checksum (without loading it: this runs every epoch)."""
     try:
-        decode_checkpoint(path, path.read_bytes())
+        _checked_payload(path, path.read_bytes())
     except (CheckpointError, OSError):
         return False
     return True
 
 
-def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
-    """Verify and load a checkpoint's ``content`` (read from ``path``, named in errors)."""
+def _checked_payload(path: Path, content: bytes) -> bytes:
+    """The ``torch.save`` payload of a checkpoint's ``content``, after its header's length and SHA-256 checks."""
     if content.startswith(CHECKPOINT_MAGIC):
         header_end = content.find(b"\n", len(CHECKPOINT_MAGIC))
         try:
@@ -140,6 +140,12 @@ def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
         raise CheckpointError(path, "the file is empty")
     else:
         raise CheckpointError(path, f"not a safeil checkpoint (it starts with {content[:16]!r})")
+    return payload
+
+
+def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
+    """Verify and load a checkpoint's ``content`` (read from ``path``, named in errors)."""
+    payload = _checked_payload(path, content)
     try:
         state = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
     except Exception as error:  # torch reports a damaged archive with several exception types
