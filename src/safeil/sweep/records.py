@@ -68,6 +68,16 @@ def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
         shutil.copyfile(run_directory / EVALUATION_FILE, staging / EVALUATION_FILE)
 
 
+def _input_datasets(roots: Roots, inputs: Mapping[str, Sequence[str]]) -> dict[str, str]:
+    """SHA-256 of each dataset the job read, by its path relative to the runs root."""
+    return {
+        path: file_sha256(roots.runs / path)
+        for paths in inputs.values()
+        for path in paths
+        if path.endswith(DATASET_FILE) and (roots.runs / path).is_file()
+    }
+
+
 def _staging_prefix(target: Path) -> str:
     return f".{target.name}."
 
@@ -112,6 +122,8 @@ def write_record(
                 "command": job.command.name,
                 "parameters": dict(job.parameters),
                 "inputs": {role: list(directories) for role, directories in job.inputs.items()},
+                # Which data it used: a dataset rebuilt on another machine may differ (docs/sweep.md).
+                "input_datasets": _input_datasets(roots, inputs),
                 # Without --resume, which says only how this attempt started.
                 "command_line": ["safeil", *(word for word in command_line if word != "--resume")],
                 "files": files,
@@ -129,6 +141,15 @@ def write_record(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return target
+
+
+def read_dataset_record(record_directory: Path) -> dict[str, Any]:
+    """``dataset.json`` of a dataset job's record (empty when there is none)."""
+    try:
+        value = json.loads((Path(record_directory) / DATASET_RECORD_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+    return value if isinstance(value, dict) else {}
 
 
 def read_job_record(record_directory: Path) -> dict[str, Any] | None:
