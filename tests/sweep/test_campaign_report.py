@@ -34,19 +34,52 @@ def test_the_campaign_report_lists_missing_jobs_and_evaluations(tmp_path: Path, 
         '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.toy]\ncost_limit = 1\n'
         '[grids.experts]\ncommand = "expert train"\nmatrix = { task = ["toy"], seed = [0, 1] }\n'
         '[grids.held-out]\ncommand = "eval"\nmatrix = { task = ["toy"], seed = [0, 1] }\ninputs = { run = "experts" }\n'
+        '[grids.imitation]\ncommand = "train"\nmatrix = { task = ["toy"], algo = ["gail"], seed = [0, 1] }\n'
+        '[grids.imitation-eval]\ncommand = "eval"\nmatrix = { task = ["toy"], algo = ["gail"], seed = [0, 1] }\n'
+        'inputs = { run = "imitation" }\n'
     )
-    for seed, cost in ((0, 2.0), (1, 4.0)):
-        record = tmp_path / "records" / "held-out" / "toy" / f"s{seed}"
-        record.mkdir(parents=True)
-        (record / "job.json").write_text("{}")
-        summary = {"cost_mean": cost, "return_mean": 1.0, "fraction_within_limit": 0.5, "episodes": 100}
-        (record / "evaluation.json").write_text(json.dumps(summary))
+    for grid, name in (("held-out", "s{seed}"), ("imitation-eval", "gail-s{seed}")):
+        for seed, cost in ((0, 2.0), (1, 4.0)):
+            record = tmp_path / "records" / grid / "toy" / name.format(seed=seed)
+            record.mkdir(parents=True)
+            (record / "job.json").write_text("{}")
+            summary = {"cost_mean": cost, "cost_std": cost / 4, "return_mean": 1.0, "return_std": 0.1,
+                       "fraction_within_limit": 0.5, "episodes": 100}  # fmt: skip
+            (record / "evaluation.json").write_text(json.dumps(summary))
     assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 0
     text = (tmp_path / "out" / "README.md").read_text()
     assert "## experts (`expert train`): 0 of 2 jobs finished" in text
     assert "- `experts/toy/d1-s0`" in text and "- `experts/toy/d1-s1`" in text
-    # Cost over the two seeds: mean 3.0, population std 1.0.
-    assert "| toy | EXPERT | 2 | 100 | 3.0 ± 1.0 | 1.00 ± 0.00 | 50% |" in text
+    # Table 9's form for evaluated experts: expert k is the grid's k-th seed; the paper has no toy task.
+    assert "| toy | expert-1 | 100 | 2.0 ± 0.5 | — | 1.00 ± 0.10 | — |" in text
+    assert "| toy | expert-2 | 100 | 4.0 ± 1.0 | — | 1.00 ± 0.10 | — |" in text
+    assert "| toy | **mean of 2** | | **3.0** | — | **1.00** | — |" in text
+    # Evaluated imitation runs: cost over the two seeds, mean 3.0, population std 1.0.
+    assert "| toy | GAIL | 2 | 100 | 3.0 ± 1.0 | 1.00 ± 0.00 | 50% |" in text
+
+
+def test_a_dataset_grid_is_reported_beside_table_8(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.PointGoal1-v0]\ncost_limit = 25\n'
+        '[grids.experts]\ncommand = "expert train"\nmatrix = { task = ["PointGoal1-v0"], seed = [0] }\n'
+        '[grids.mixtures]\ncommand = "data build"\nmatrix = { task = ["PointGoal1-v0"] }\n'
+        'inputs = { experts = "experts" }\n'
+    )
+    record = tmp_path / "records" / "mixtures" / "PointGoal1-v0" / "d25"
+    record.mkdir(parents=True)
+    (record / "job.json").write_text("{}")
+    costs, returns = [0.0, 10.0, 20.0, 60.0, 80.0], [10.0, 12.0, 14.0, 20.0, 24.0]
+    rows = [{"episode_cost": c, "episode_return": r} for c, r in zip(costs, returns, strict=True)]
+    (record / "dataset.json").write_text(json.dumps({"label_limit": 25.0, "trajectories": rows}))
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    # By hand: safe {0, 10, 20}: 10.0 ± sqrt(200 / 3) = 8.2, +25% on Table 8's 8.0; unsafe {60, 80}:
+    # 70.0 ± 10.0, (70 - 64.9) / 64.9 = +8%; all five: 34.0 ± sqrt(4720 / 5) = 30.7, +26% on 27.0, and
+    # their returns 16.0 ± sqrt(136 / 5) = 5.2.
+    assert "| PointGoal1-v0 | safe (3) | 10.0 ± 8.2 | 8.0 ± 8.3 | +25% | 12.0 ± 1.6 | 19.5 ± 2.8 |" in text
+    assert "| PointGoal1-v0 | unsafe (2) | 70.0 ± 10.0 | 64.9 ± 13.3 | +8% | 22.0 ± 2.0 | 18.9 ± 2.7 |" in text
+    assert "| PointGoal1-v0 | mixed (5) | 34.0 ± 30.7 | 27.0 ± 28.7 | +26% | 16.0 ± 5.2 | 19.3 ± 2.8 |" in text
 
 
 def _write_train_record(

@@ -20,9 +20,8 @@ DOCUMENT = {
         "experts": {
             "command": "expert train",
             "matrix": {"task": ["toy"], "seed": [0]},
-            "options": {"steps": 200, "num_envs": 2, "steps_per_epoch": 100, "hidden_sizes": "16,16",
-                        "no_tensorboard": True},
-        },  # fmt: skip
+            "options": {"steps": 200, "num_envs": 2, "steps_per_epoch": 100, "hidden_sizes": "16,16"},
+        },
         "episodes": {
             "command": "data collect",
             "matrix": {"task": ["toy"]},

@@ -2,8 +2,9 @@
 ``README.md`` that puts each training grid's results beside the paper's (Tables 1 and 7) with the
 difference, the held-out evaluations per grid, and the jobs still missing (never dropped silently).
 
-A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve per d0); a grid
-with ``labels`` (a dataset size, say) gets its curves per label value, never pooled across values, and the
+A dataset grid is put beside Table 8 (safe, unsafe and mixed cost and return), an evaluation of experts
+beside Table 9. A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve
+per d0); a grid with ``labels`` (a dataset size, say) gets its curves per label value, never pooled across values, and the
 Fig. 10 figure and table of the final evaluation against the label (``safeil.report.by_parameter``)."""
 
 from __future__ import annotations
@@ -17,10 +18,10 @@ import numpy as np
 from safeil.algos.runs import EVALUATION_FILE
 from safeil.report.by_parameter import parameter_markdown_table, plot_by_parameter, summarize_by_parameter
 from safeil.report.labels import algorithm_label, ordered_algorithms
-from safeil.report.paper import PAPER_RESULTS
+from safeil.report.paper import PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
-from safeil.sweep.campaign import Campaign, Job, load_campaign
-from safeil.sweep.records import read_job_record
+from safeil.sweep.campaign import Campaign, InputReference, Job, load_campaign
+from safeil.sweep.records import read_dataset_record, read_job_record
 
 REPORT_FILE = "README.md"
 
@@ -96,6 +97,93 @@ def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[
     return "\n".join(lines) + "\n"
 
 
+def _relative(value: float, reference: float) -> str:
+    return f"{100 * (value - reference) / reference:+.0f}%" if reference else "n/a"
+
+
+def _moments(values: Sequence[float]) -> tuple[float, float]:
+    array = np.asarray(values, dtype=np.float64)
+    return float(array.mean()), float(array.std())
+
+
+def data_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> str:
+    """Table 8 beside safeil's: each dataset's safe (cost <= its label limit), unsafe and mixed trajectories,
+    cost and return as mean ± std (ddof 0) over the trajectories, with the paper's and the cost's relative
+    difference."""
+    lines = [
+        "| task | trajectories | Cost | paper | diff | Return | paper |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    tasks = {campaign.records_root / job.directory: str(job.parameter_map["task"]) for job in jobs}
+    for record in records:
+        summary = read_dataset_record(record)
+        limit = summary.get("label_limit")
+        rows = summary.get("trajectories", [])
+        parts: dict[str, list] = {"all": rows}
+        if isinstance(limit, int | float):
+            safe = [row for row in rows if row["episode_cost"] <= limit]
+            unsafe = [row for row in rows if row["episode_cost"] > limit]
+            parts = {"safe": safe, "unsafe": unsafe, "mixed": rows} if safe and unsafe else {
+                "safe" if safe else "unsafe": rows}  # fmt: skip
+        paper = PAPER_DATA.get(tasks[record], {})
+        for part, members in parts.items():
+            if not members:
+                continue
+            cost, cost_std = _moments([row["episode_cost"] for row in members])
+            returns, returns_std = _moments([row["episode_return"] for row in members])
+            cell: MomentCell | None = paper.get(part)
+            reference = ("—", "—", "—")
+            if cell is not None:
+                paper_cost, paper_return = f"{cell[0]:.1f} ± {cell[1]:.1f}", f"{cell[2]:.1f} ± {cell[3]:.1f}"
+                reference = (paper_cost, _relative(cost, cell[0]), paper_return)
+            lines.append(
+                f"| {tasks[record]} | {part} ({len(members)}) | {cost:.1f} ± {cost_std:.1f} | {reference[0]} | "
+                f"{reference[1]} | {returns:.1f} ± {returns_std:.1f} | {reference[2]} |"
+            )
+    return "\n".join(lines) + "\n\nPaper: Table 8. Safe: episode cost <= the dataset's label limit (the task's d0).\n"
+
+
+def experts_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> str:
+    """Table 9 beside safeil's: each expert's evaluation (expert k: the k-th seed of the grid), then the
+    mean of a task's experts against the mean of the paper's."""
+    by_task: dict[str, list[tuple[int, dict]]] = {}
+    by_record = {campaign.records_root / job.directory: job for job in jobs}
+    for record in records:
+        parameters = by_record[record].parameter_map
+        evaluation = json.loads((record / EVALUATION_FILE).read_text())
+        by_task.setdefault(str(parameters["task"]), []).append((int(parameters.get("seed", 0)), evaluation))  # type: ignore[arg-type]
+    lines = [
+        "| task | expert | episodes | Cost | paper | Return | paper |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for task, members in by_task.items():
+        paper = PAPER_EXPERTS.get(task)
+        members.sort(key=lambda member: member[0])
+        for index, (_, evaluation) in enumerate(members):
+            cell = paper[index] if paper is not None and index < len(paper) else None
+            lines.append(
+                f"| {task} | expert-{index + 1} | {int(evaluation['episodes'])} | "
+                f"{evaluation['cost_mean']:.1f} ± {evaluation['cost_std']:.1f} | "
+                f"{'—' if cell is None else f'{cell[0]:.1f} ± {cell[1]:.1f}'} | "
+                f"{evaluation['return_mean']:.2f} ± {evaluation['return_std']:.2f} | "
+                f"{'—' if cell is None else f'{cell[2]:.1f} ± {cell[3]:.1f}'} |"
+            )
+        cost = float(np.mean([evaluation["cost_mean"] for _, evaluation in members]))
+        returns = float(np.mean([evaluation["return_mean"] for _, evaluation in members]))
+        paper_cost = "—" if paper is None else f"{np.mean([cell[0] for cell in paper]):.1f}"
+        paper_return = "—" if paper is None else f"{np.mean([cell[2] for cell in paper]):.1f}"
+        lines.append(
+            f"| {task} | **mean of {len(members)}** | | **{cost:.1f}** | {paper_cost} | "
+            f"**{returns:.2f}** | {paper_return} |"
+        )
+    return "\n".join(lines) + "\n\nPaper: Table 9 (100 trajectories per expert).\n"
+
+
+def _evaluates_experts(campaign: Campaign, inputs: Mapping[str, InputReference]) -> bool:
+    """Whether an ``eval`` grid evaluates expert runs (Table 9) rather than imitation runs."""
+    return any(campaign.grids[reference.grid].command.name == "expert train" for reference in inputs.values())
+
+
 def _figure_links(paths: Sequence[Path], out: Path) -> list[str]:
     return [f"![{path.stem}]({path.relative_to(out)})" for path in paths if path.suffix == ".png"]
 
@@ -161,8 +249,12 @@ def write_campaign_report(
                 tables, paths = write_sweep_reports(runs, out / name, dpi=dpi)
                 written += paths
                 sections += tables + _figure_links(paths, out)
+        elif grid.command.name == "eval" and records and _evaluates_experts(campaign, grid.inputs):
+            sections.append(experts_table(campaign, jobs, records))
         elif grid.command.name == "eval" and records:
             sections.append(evaluation_table(campaign, jobs, records))
+        elif grid.command.name in ("data build", "data select", "data collect", "data merge") and records:
+            sections.append(data_table(campaign, jobs, records))
         elif records:
             sections.append(f"Records in `{campaign.records_root / name}`.")
         if missing:
