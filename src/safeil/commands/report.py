@@ -82,6 +82,13 @@ def register(subparsers: Any) -> None:
         default=0.1,
         help="with --sweep: relative slack of the Cost <= d0 (1 + tolerance) check",
     )
+    parser.add_argument(
+        "--only",
+        metavar="GRID",
+        action="append",
+        default=None,
+        help="with a campaign file: report only this grid (repeatable)",
+    )
     parser.add_argument("--pdf", action="store_true", help="also write each figure as PDF")
     parser.add_argument("--dpi", type=_positive_int, default=150, help="resolution of the PNG figures")
     parser.set_defaults(handler=run_report)
@@ -255,13 +262,17 @@ def write_sweep_reports(
 
 
 def run_report(args: argparse.Namespace) -> int:
+    if args.only and not (len(args.run_dirs) == 1 and args.run_dirs[0].suffix == ".toml"):
+        raise ValueError(f"--only {args.only[0]}: picks grids of a campaign; give one campaign file (.toml)")
     if len(args.run_dirs) == 1 and args.run_dirs[0].suffix == ".toml":
         from safeil.commands._campaign_report import write_campaign_report
 
         out = args.out if args.out != Path("reports") else Path("reports") / args.run_dirs[0].stem
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ReportWarning)  # the report lists missing jobs itself
-            text, written = write_campaign_report(args.run_dirs[0], out, args.dpi, write_reports, write_sweep_reports)
+            text, written = write_campaign_report(
+                args.run_dirs[0], out, args.dpi, write_reports, write_sweep_reports, only=tuple(args.only or ())
+            )
         print(text)
         for path in written:
             print(f"wrote {path}")
