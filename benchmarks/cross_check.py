@@ -5,7 +5,11 @@ exported by ``safeil.algos.policy_files``) for the same episode seeds on both im
 return and cost of each, with their means and the per-seed differences. The reference runs in a
 subprocess under ``--reference-python`` (see benchmarks/reference_data/README.md)::
 
-    python benchmarks/cross_check.py --reference-python REFENV/bin/python --episodes 20
+    python benchmarks/cross_check.py --reference-python REFENV/bin/python --episodes 20 \
+        --json benchmarks/results/cross_check/scripted.json > benchmarks/results/cross_check/scripted.txt
+
+The records that back docs/performance.md and docs/results.md are in ``benchmarks/results/cross_check/``
+(``<Task>_expert-<k>``: a shipped expert, exported with ``safeil expert export --portable``).
 """
 
 from __future__ import annotations

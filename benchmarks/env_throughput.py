@@ -13,7 +13,10 @@ time limit at least once):
 
 Each figure is the median of ``--repeats`` runs. Usage::
 
-    python benchmarks/env_throughput.py --reference-python REFENV/bin/python --json out.json
+    python benchmarks/env_throughput.py --reference-python REFENV/bin/python --json NAME.json > NAME.txt
+
+The records that back docs/performance.md and docs/experiments.md are in
+``benchmarks/results/performance/env_throughput/``.
 """
 
 from __future__ import annotations

@@ -6,7 +6,9 @@ shipped mixture) twice, each time into fresh roots: ``--jobs 1`` on N seeds, one
 Each sweep's wall time (Ray's start and stop included) gives its steps per hour; the ratio is the
 speed-up of two workers over one. The shipped mixture is built before the clock starts.
 
-    python benchmarks/sweep_throughput.py [--runs-per-worker 2] [--out benchmarks/results/sweep/throughput.json]
+    python benchmarks/sweep_throughput.py [--runs-per-worker 2] [--out OUT]
+
+OUT defaults to ``benchmarks/results/performance/sweep_throughput.json``, the record docs/performance.md cites.
 """
 
 from __future__ import annotations
@@ -50,7 +52,9 @@ def timed_sweep(directory: Path, workers: int, seeds: list[int]) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "sweep" / "throughput.json")
+    parser.add_argument(
+        "--out", type=Path, default=ROOT / "benchmarks" / "results" / "performance" / "sweep_throughput.json"
+    )
     parser.add_argument("--scratch", type=Path, default=ROOT / "runs" / "throughput", help="where the runs go")
     parser.add_argument("--runs-per-worker", type=int, default=2, help="runs each worker does in each sweep")
     args = parser.parse_args()
