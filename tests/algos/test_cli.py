@@ -32,14 +32,18 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
 @pytest.mark.parametrize(
     ("arguments", "message"),
     [
-        (["--cost-limit", "-3"], "cost_limit must be finite and >= 0, got -3.0"),
-        (["--cost-limit", "nan"], "cost_limit must be finite and >= 0, got nan"),
+        (["--cost-limit", "-3"], "argument --cost-limit: must be finite and >= 0, got -3.0"),
+        (["--cost-limit", "nan"], "argument --cost-limit: must be finite and >= 0, got nan"),
         (["--algo", "sac"], "unknown algorithm 'sac'"),
         (["--cost-margin", "1.5"], "cost_margin must be a fraction in [0, 1), got 1.5"),
     ],
 )
 def test_bad_configs_are_clear_errors(tmp_path, capsys, arguments, message):
-    assert main(["expert", "train", *TINY, "--steps", "400", "--out", str(tmp_path), *arguments]) == 2
+    try:  # the parser's checks exit (argparse), the config's return 2: both say what was wrong
+        status = main(["expert", "train", *TINY, "--steps", "400", "--out", str(tmp_path), *arguments])
+    except SystemExit as stopped:
+        status = stopped.code
+    assert status == 2
     assert message in capsys.readouterr().err
 
 

@@ -53,8 +53,9 @@ def test_train_prints_the_final_metrics_of_both_policies_and_resume_reevaluates(
 
 def test_train_errors_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
-    assert main(train_arguments(data, tmp_path / "a", "--cost-limit", "-1")) == 2
-    assert "cost_limit must be finite and >= 0, got -1.0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(train_arguments(data, tmp_path / "a", "--cost-limit", "-1"))
+    assert "argument --cost-limit: must be finite and >= 0, got -1.0" in capsys.readouterr().err
     assert main(["train", "--out", str(tmp_path / "missing"), "--resume"]) == 2
     assert "no checkpoint in" in capsys.readouterr().err
     assert main(train_arguments(tmp_path / "absent.h5", tmp_path / "b")) == 2
@@ -90,8 +91,9 @@ def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureF
     out = tmp_path / "gradient"
     assert main(train_arguments(data, out, "--multiplier", "gradient", "--steps", "400")) == 0
     assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "gradient"
-    assert main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1")) == 2
-    assert "--bc-epochs must be >= 0, got -1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1"))
+    assert "argument --bc-epochs: must be an integer >= 0, got -1" in capsys.readouterr().err
 
 
 def test_lgail_defaults_to_pid_at_half_omnisafes_gains_and_gail_has_no_multiplier(tmp_path: Path) -> None:

@@ -86,7 +86,7 @@ def test_missing_run_directory_is_named(tmp_path: Path, capsys: pytest.CaptureFi
 def test_bad_smoothing_is_refused(standard_runs: list[Path], capsys: pytest.CaptureFixture[str]):
     with pytest.raises(SystemExit):
         run_report([str(standard_runs[0]), "--smooth", "0"])
-    assert "expected a number >= 1, got 0" in capsys.readouterr().err
+    assert "must be an integer >= 1, got 0" in capsys.readouterr().err
 
 
 class FakeDataset:

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from safeil.checks import NON_NEGATIVE_FINITE, POSITIVE_INTEGER, SEED, check
 from safeil.rl.confidence import ConfidenceConfig
 from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
@@ -47,15 +48,12 @@ def paper_cost_limit(env_id: str) -> float:
     )
 
 
-# numpy's legacy seeding, which every environment's layout stream uses, takes 32-bit seeds.
-MAX_SEED = 2**32 - 1
 # A trillion steps: far beyond any run (the paper's longest is 1e7), and a guard against 1e40 typed for 1e4.
 MAX_TOTAL_STEPS = 10**12
 
 
 def _positive_int(name: str, value: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    check(name, POSITIVE_INTEGER, value)
 
 
 def _unit_interval(name: str, value: float) -> None:
@@ -140,8 +138,7 @@ class OnPolicyConfig:
             raise ValueError("algorithm must be a non-empty name")
         if not self.env_id:
             raise ValueError("env_id must be a non-empty environment id")
-        if not (isinstance(self.cost_limit, int | float) and math.isfinite(self.cost_limit) and self.cost_limit >= 0):
-            raise ValueError(f"cost_limit must be finite and >= 0, got {self.cost_limit}")
+        check("cost_limit", NON_NEGATIVE_FINITE, self.cost_limit)
         if not (isinstance(self.cost_margin, int | float) and 0.0 <= self.cost_margin < 1.0):
             raise ValueError(f"cost_margin must be a fraction in [0, 1), got {self.cost_margin!r}")
         if self.confidence is not None and not isinstance(self.confidence, ConfidenceConfig):
@@ -157,8 +154,7 @@ class OnPolicyConfig:
         _positive_int("critic_minibatch_size", self.critic_minibatch_size)
         _positive_int("torch_threads", self.torch_threads)
         _positive_int("checkpoint_every", self.checkpoint_every)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
-            raise ValueError(f"seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}")
+        check("seed", SEED, self.seed)
         if self.total_steps % self.steps_per_epoch:
             epochs = max(self.total_steps // self.steps_per_epoch, 1)
             raise ValueError(

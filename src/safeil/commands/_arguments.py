@@ -4,54 +4,60 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
+
+from safeil.checks import FINITE, NON_NEGATIVE_FINITE, NON_NEGATIVE_INTEGER, POSITIVE_INTEGER, SEED, problem
 
 
-def _number(text: str, kind: type) -> float:
+def _parse(text: str, kind: type) -> float:
     try:
         return kind(text)
     except ValueError as error:
         raise argparse.ArgumentTypeError(
-            f"expected {'a whole number' if kind is int else 'a number'}, got {text!r}"
+            f"must be {'an integer' if kind is int else 'a number'}, got {text!r}"
         ) from error
+
+
+def _checked(text: str, kind: type, expected: str) -> Any:
+    """``text`` parsed as ``kind`` and checked against ``expected`` (``safeil.checks``): the message a
+    config gives for the same value."""
+    value = _parse(text, kind)
+    message = problem(expected, value)
+    if message is not None:
+        raise argparse.ArgumentTypeError(message)
+    return value
 
 
 def positive_int(text: str) -> int:
     """An integer >= 1."""
-    value = int(_number(text, int))
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {value}")
-    return value
+    return _checked(text, int, POSITIVE_INTEGER)
 
 
 def non_negative_int(text: str) -> int:
     """An integer >= 0."""
-    value = int(_number(text, int))
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {value}")
-    return value
+    return _checked(text, int, NON_NEGATIVE_INTEGER)
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in [0, 2**32 - 1]."""
+    return _checked(text, int, SEED)
 
 
 def finite_float(text: str) -> float:
     """Any finite number."""
-    value = _number(text, float)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
+    return _checked(text, float, FINITE)
 
 
 def non_negative_float(text: str) -> float:
     """A finite number >= 0 (cost limits, label limits)."""
-    value = _number(text, float)
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
+    return _checked(text, float, NON_NEGATIVE_FINITE)
 
 
 def step_count(text: str) -> int:
     """A positive whole number of steps; accepts ``1e7`` as well as ``10000000``."""
-    value = _number(text, float)
+    value = _parse(text, float)
     if not math.isfinite(value) or value < 1 or value != int(value):
-        raise argparse.ArgumentTypeError(f"expected a positive whole number of steps, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a whole number of steps >= 1 (1e7 is accepted), got {text!r}")
     return int(value)
 
 

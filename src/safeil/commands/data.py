@@ -15,6 +15,7 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._arguments import seed as _seed
 
 
 def register(subparsers: Any) -> None:
@@ -75,7 +76,7 @@ def _register_collect(commands: Any) -> None:
         "(default: keep the first safe ones)",
     )
     collect.add_argument("--max-episodes", type=_positive_int, default=500, help="give up after this many episodes")
-    collect.add_argument("--seed", type=_count, default=0, help="reset seed of the first episode (episode k: seed + k)")
+    collect.add_argument("--seed", type=_seed, default=0, help="reset seed of the first episode (episode k: seed + k)")
     collect.add_argument("--num-envs", type=_positive_int, default=16, help="episodes sampled in parallel")
     collect.add_argument(
         "--max-episode-steps", type=_positive_int, default=None, help="episode length (default: the task's, 1000)"

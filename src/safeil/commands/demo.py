@@ -20,6 +20,7 @@ import numpy as np
 from rich.table import Table
 
 from safeil.commands._arguments import HelpFormatter
+from safeil.commands._arguments import seed as _seed
 from safeil.commands._console import output_console
 
 
@@ -32,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--env", default="PointGoal1-v0", help="task id (Point robot tasks for the scripted policy)")
     parser.add_argument("--episodes", type=int, default=3, help="episodes per policy")
-    parser.add_argument("--seed", type=int, default=0, help="first episode seed")
+    parser.add_argument("--seed", type=_seed, default=0, help="first episode seed")
     parser.add_argument("--num-envs", type=int, default=32, help="batch size of the throughput line")
     parser.add_argument(
         "--contrast",

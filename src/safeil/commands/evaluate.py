@@ -12,8 +12,8 @@ import numpy as np
 from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_SEED
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
-from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._arguments import seed as _seed
 
 
 def register(subparsers: Any) -> None:
@@ -35,7 +35,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--num-envs", type=_positive_int, default=10, help="episodes run in parallel (capped at --episodes)"
     )
-    parser.add_argument("--seed", type=_count, default=EVALUATION_SEED, help="reset seed of the evaluation episodes")
+    parser.add_argument("--seed", type=_seed, default=EVALUATION_SEED, help="reset seed of the evaluation episodes")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean action")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.set_defaults(handler=run_eval)

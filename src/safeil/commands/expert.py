@@ -20,8 +20,9 @@ from safeil.algos.config import (
 from safeil.algos.environments import make_env
 from safeil.algos.runs import CHECKPOINT_FILE, CONFIG_FILE, write_json_atomic
 from safeil.commands._arguments import HelpFormatter
-from safeil.commands._arguments import non_negative_int as _count
+from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._arguments import seed as _seed
 from safeil.commands._arguments import step_count as _step_count
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
@@ -55,7 +56,7 @@ def register(subparsers: Any) -> None:
     train.add_argument("--env", default="PointGoal1-v0", help="environment id ('toy' for the test task)")
     train.add_argument("--algo", default="trpo-lag", help=f"one of {', '.join(ALGORITHMS)}")
     train.add_argument(
-        "--cost-limit", type=float, default=None, help="d_0; default: the paper's Table 3 value for --env"
+        "--cost-limit", type=_limit, default=None, help="d_0; default: the paper's Table 3 value for --env"
     )
     train.add_argument(
         "--cost-margin",
@@ -66,7 +67,7 @@ def register(subparsers: Any) -> None:
     )
     train.add_argument("--steps", type=_step_count, default=OnPolicyConfig.total_steps, help="environment steps")
     train.add_argument(
-        "--seed", type=_count, default=OnPolicyConfig.seed, help="seed of networks, action noise and environments"
+        "--seed", type=_seed, default=OnPolicyConfig.seed, help="seed of networks, action noise and environments"
     )
     train.add_argument("--out", type=Path, required=True, help="run directory")
     train.add_argument(

@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from safeil.commands._arguments import HelpFormatter
+from safeil.commands._arguments import HelpFormatter, non_negative_float, non_negative_int, positive_int, seed
 from safeil.commands._arguments import step_count as _step_count
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
@@ -50,7 +50,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "built from the shipped experts on first use",
     )
     parser.add_argument(
-        "--cost-limit", type=float, default=None, help="the prescribed cost limit d0; default: the paper's for --env"
+        "--cost-limit",
+        type=non_negative_float,
+        default=None,
+        help="the prescribed cost limit d0; default: the paper's for --env",
     )
     parser.add_argument(
         "--cost-margin",
@@ -103,21 +106,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--preset", choices=sorted(RUN_LENGTHS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
-    parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
     parser.add_argument(
-        "--steps-per-epoch", type=int, default=None, help="steps per epoch, all envs together (overrides --preset)"
+        "--num-envs", type=positive_int, default=None, help="parallel environments (overrides --preset)"
+    )
+    parser.add_argument(
+        "--steps-per-epoch",
+        type=positive_int,
+        default=None,
+        help="steps per epoch, all envs together (overrides --preset)",
     )
     parser.add_argument(
         "--bc-epochs",
-        type=int,
+        type=non_negative_int,
         default=None,
         help="initialise the generator by behaviour cloning on the expert pairs for this many epochs (default: "
         "the recipe's; 20 for NAME, 0 for NAME-paper); 0 starts from a random policy as the paper's Algorithm 1 "
         "does; the clone's own evaluation goes to RUN/behavior_cloning.json",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of networks, noise and environments")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of networks, noise and environments")
     parser.add_argument(
-        "--eval-episodes", type=int, default=EVALUATION_EPISODES, help="episodes of the final evaluation"
+        "--eval-episodes", type=positive_int, default=EVALUATION_EPISODES, help="episodes of the final evaluation"
     )
     parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
@@ -219,15 +227,11 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     steps_per_epoch = args.steps_per_epoch if args.steps_per_epoch is not None else preset.steps_per_epoch
     multiplier = _multiplier_override(args, imitation_recipe(args.algo))
     confidence = _confidence_override(args)
-    if args.data is None:
-        default_dataset(args.env)  # built now, on first use, rather than inside the run
     data = args.data if args.data is not None else shipped_reference(args.env)
-    if args.bc_epochs is not None and args.bc_epochs < 0:
-        raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
     behavior_cloning: Any = "recipe"
     if args.bc_epochs is not None:
         behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
-    return make_imitation_config(
+    config = make_imitation_config(
         args.algo,
         data,
         evaluation_episodes=args.eval_episodes,
@@ -242,6 +246,9 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
         **multiplier,
         **confidence,
     )
+    if args.data is None:
+        default_dataset(args.env)  # built once the config is valid, on first use, rather than inside the run
+    return config
 
 
 def _print_record(record: dict[str, Any], cost_limit: float) -> None:

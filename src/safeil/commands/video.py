@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from safeil.commands._arguments import HelpFormatter
-from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._arguments import seed as _seed
 
 CAMERAS = ("fixedfar", "fixednear", "track")
 
@@ -32,7 +32,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--out", type=Path, default=Path("episode.mp4"), help="output file (.mp4 or .gif)")
     parser.add_argument("--camera", choices=CAMERAS, default="fixedfar", help="camera")
     parser.add_argument("--size", type=_positive_int, default=480, help="frame width and height in pixels")
-    parser.add_argument("--seed", type=_count, default=10_000, help="reset seed of the first episode")
+    parser.add_argument("--seed", type=_seed, default=10_000, help="reset seed of the first episode")
     parser.add_argument("--max-steps", type=_positive_int, default=1000, help="steps per episode at most")
     parser.add_argument("--frame-skip", type=_positive_int, default=2, help="keep one frame every this many steps")
     parser.add_argument("--fps", type=_positive_int, default=25, help="frames per second of the video")
