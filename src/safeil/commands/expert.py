@@ -94,6 +94,15 @@ def register(subparsers: Any) -> None:
         default=OnPolicyConfig.torch_threads,
         help="torch threads for the updates (1 is fastest on a busy 2-core machine)",
     )
+    train.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the run's config from a TOML or JSON file laid out as RUN/config.json (which every run writes, so "
+        "a run's record reproduces it); fields it leaves out come from its algorithm, and --seed, --steps, --env, "
+        "--cost-limit, --num-envs, --steps-per-epoch and --torch-threads win over it (docs/api.md)",
+    )
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     train.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
     train.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
@@ -124,12 +133,44 @@ def _cost_limit(args: argparse.Namespace) -> float:
     return float(args.cost_limit) if args.cost_limit is not None else paper_cost_limit(args.env)
 
 
+# The run options that may be given beside --config, and the field of RUN/config.json each sets.
+_CONFIG_FILE_OPTIONS = {
+    "seed": ("seed",),
+    "steps": ("total_steps",),
+    "env": ("env_id",),
+    "cost_limit": ("cost_limit",),
+    "num_envs": ("num_envs",),
+    "steps_per_epoch": ("steps_per_epoch",),
+    "torch_threads": ("torch_threads",),
+}
+_OUTPUT_OPTIONS = {"out", "no_progress", "no_tensorboard"}
+
+
+def _config_from_file(args: argparse.Namespace) -> OnPolicyConfig:
+    """The config of a new run from ``--config`` (``safeil.commands._config_file``): the file and the run
+    options given beside it, laid over the algorithm it names."""
+    from safeil.algos.config import config_from_dict, config_to_dict
+    from safeil.commands._config_file import file_and_options, overlay
+
+    changes = file_and_options(args.config, given_options(args), _CONFIG_FILE_OPTIONS, _OUTPUT_OPTIONS)
+    env_id = changes.get("env_id", args.env)
+    cost_limit = changes.get("cost_limit")
+    algorithm = make_config(
+        changes.get("algorithm", args.algo),
+        env_id=env_id,
+        cost_limit=paper_cost_limit(env_id) if cost_limit is None else cost_limit,
+    )
+    return config_from_dict(overlay(config_to_dict(algorithm), changes))
+
+
 def run_train(args: argparse.Namespace) -> int:
     from safeil.algos.onpolicy import train
     from safeil.algos.runs import load_resume_checkpoint
     from safeil.commands._progress import epoch_progress
 
     out: Path = args.out
+    if args.resume and args.config is not None:
+        raise ValueError(f"--config {args.config} with --resume: a run continues as recorded; leave out --config")
     if args.resume:
         completed = int(load_resume_checkpoint(out)[0]["epoch"])
         config = config_from_json((out / CONFIG_FILE).read_text())
@@ -154,17 +195,21 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         if (out / CHECKPOINT_FILE).exists():
             raise ValueError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
-        config = make_config(
-            args.algo,
-            env_id=args.env,
-            cost_limit=_cost_limit(args),
-            cost_margin=args.cost_margin,
-            total_steps=args.steps,
-            seed=args.seed,
-            num_envs=args.num_envs,
-            steps_per_epoch=args.steps_per_epoch,
-            hidden_sizes=args.hidden_sizes,
-            torch_threads=args.torch_threads,
+        config = (
+            _config_from_file(args)
+            if args.config is not None
+            else make_config(
+                args.algo,
+                env_id=args.env,
+                cost_limit=_cost_limit(args),
+                cost_margin=args.cost_margin,
+                total_steps=args.steps,
+                seed=args.seed,
+                num_envs=args.num_envs,
+                steps_per_epoch=args.steps_per_epoch,
+                hidden_sizes=args.hidden_sizes,
+                torch_threads=args.torch_threads,
+            )
         )
         completed = 0
     env = make_env(config.env_id, config.num_envs)

@@ -127,6 +127,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--eval-episodes", type=positive_int, default=EVALUATION_EPISODES, help="episodes of the final evaluation"
     )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the run's config from a TOML or JSON file laid out as RUN/imitation.json (which every run writes, "
+        "so a run's record reproduces it); fields it leaves out come from its recipe, and --seed, --steps, --env, "
+        "--data, --cost-limit, --num-envs, --steps-per-epoch and --eval-episodes win over it (docs/api.md)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
@@ -251,6 +260,45 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     return config
 
 
+# The run options that may be given beside --config, and the field of RUN/imitation.json each sets.
+_CONFIG_FILE_OPTIONS = {
+    "seed": ("generator", "seed"),
+    "steps": ("generator", "total_steps"),
+    "env": ("generator", "env_id"),
+    "cost_limit": ("generator", "cost_limit"),
+    "num_envs": ("generator", "num_envs"),
+    "steps_per_epoch": ("generator", "steps_per_epoch"),
+    "data": ("data_path",),
+    "eval_episodes": ("evaluation_episodes",),
+}
+_OUTPUT_OPTIONS = {"out", "no_progress", "no_tensorboard"}
+
+
+def _config_from_file(args: argparse.Namespace) -> Any:
+    """The config of a new run from ``--config`` (``safeil.commands._config_file``): the file and the run
+    options given beside it, laid over the recipe it names."""
+    from safeil.algos.config import paper_cost_limit
+    from safeil.algos.imitation import imitation_config_from_dict, imitation_config_to_dict, make_imitation_config
+    from safeil.commands._config_file import file_and_options, overlay
+    from safeil.data.shipped import SHIPPED_PREFIX, default_dataset, shipped_reference
+
+    changes = file_and_options(args.config, given_options(args), _CONFIG_FILE_OPTIONS, _OUTPUT_OPTIONS)
+    generator = changes.get("generator", {})
+    env_id = generator.get("env_id", args.env)
+    cost_limit = generator.get("cost_limit")
+    recipe = make_imitation_config(
+        changes.get("recipe") or changes.get("algorithm") or args.algo,
+        changes.get("data_path") or shipped_reference(env_id),
+        env_id=env_id,
+        cost_limit=paper_cost_limit(env_id) if cost_limit is None else cost_limit,
+        cost_margin=generator.get("cost_margin", 0.0),
+    )
+    config = imitation_config_from_dict(overlay(imitation_config_to_dict(recipe), changes))
+    if config.data_path.startswith(SHIPPED_PREFIX):
+        default_dataset(config.generator.env_id)
+    return config
+
+
 def _print_record(record: dict[str, Any], cost_limit: float) -> None:
     within = record["fraction_within_limit"]
     delivery = record.get("delivery")
@@ -284,8 +332,18 @@ def run(args: argparse.Namespace) -> int:
     def cost_limit() -> float:
         return args.cost_limit if args.cost_limit is not None else paper_cost_limit(args.env)
 
-    out = args.out or default_run_directory(args.algo, args.env, cost_limit(), args.seed)
-    config, completed = _resumed_config(args, out) if args.resume else (_new_config(args, cost_limit()), 0)
+    if args.resume:
+        if args.config is not None:
+            raise ValueError(f"--config {args.config} with --resume: a run continues as recorded; leave out --config")
+        out = args.out or default_run_directory(args.algo, args.env, cost_limit(), args.seed)
+        config, completed = _resumed_config(args, out)
+    else:
+        config = _config_from_file(args) if args.config is not None else _new_config(args, cost_limit())
+        completed = 0
+        generator = config.generator
+        out = args.out or default_run_directory(
+            config.recipe or config.algorithm, generator.env_id, config.cost_limit, generator.seed
+        )
     generator = config.generator
     with epoch_progress(
         f"{config.algorithm} {generator.env_id} d0={config.cost_limit:g}",
