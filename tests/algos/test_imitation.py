@@ -117,6 +117,22 @@ def test_dataset_of_the_wrong_dimension_is_rejected(tmp_path: Path) -> None:
         train_imitation(config, tmp_path / "run", env=ToyGoalVectorEnv(4, observation_padding=3), tensorboard=False)
 
 
+def test_resume_rejects_a_different_imitation_config_and_existing_runs_are_not_overwritten(tmp_path: Path) -> None:
+    path = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
+    config = make_imitation_config(
+        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=2
+    )
+    train_imitation(config, tmp_path / "run", env=toy_env(4), tensorboard=False)
+    recorded = (tmp_path / "run" / "imitation.json").read_text()
+    with pytest.raises(ValueError, match="already holds a run"):
+        train_imitation(config, tmp_path / "run", env=toy_env(4), tensorboard=False)
+    # The generator (config.json) is the same; only the imitation record differs.
+    changed = dataclasses.replace(config, evaluation_episodes=3)
+    with pytest.raises(ValueError, match="config differs from the run's .*imitation.json"):
+        train_imitation(changed, tmp_path / "run", resume=True, env=toy_env(4), tensorboard=False)
+    assert (tmp_path / "run" / "imitation.json").read_text() == recorded
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("recipe", ["", "-paper"], ids=["recommended", "paper"])
 def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: Path, recipe: str) -> None:

@@ -22,7 +22,6 @@ update lambda from the epoch's mean episode cost against d0 -> policy step -> cr
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -37,16 +36,17 @@ from safeil.algos.imitation_recipes import imitation_recipe
 from safeil.algos.imitation_reward import DiscriminatorReward
 from safeil.algos.runs import (
     BEHAVIOR_CLONING_FILE,
-    CHECKPOINT_FILE,
     EVALUATION_FILE,
     IMITATION_CONFIG_FILE,
+    start_or_resume,
+    write_config_record,
     write_json_atomic,
 )
 from safeil.rl.behavior_cloning import BehaviorCloningConfig
 from safeil.rl.discriminator import DiscriminatorConfig
 
 if TYPE_CHECKING:
-    from safeil.algos.onpolicy import Learner
+    from safeil.algos.learner import Learner
 
 RAIL_PENALTY = 5.0
 
@@ -201,8 +201,11 @@ def build_reward_source(config: ImitationConfig, dataset: Any) -> tuple[Discrimi
 
 
 def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None:
-    path = Path(run_directory) / IMITATION_CONFIG_FILE
-    path.write_text(json.dumps(imitation_config_to_dict(config), indent=2, sort_keys=True) + "\n")
+    write_config_record(Path(run_directory) / IMITATION_CONFIG_FILE, imitation_config_to_dict(config))
+
+
+def _read_imitation_record(data: dict[str, Any]) -> dict[str, Any]:
+    return imitation_config_to_dict(imitation_config_from_dict(data))
 
 
 EVALUATION_NOISE_SEED = 20_000
@@ -250,6 +253,90 @@ def initialize_by_behavior_cloning(
     }
 
 
+def check_dataset_fits(config: ImitationConfig, dataset: Any, env: Any) -> None:
+    """Refuse an expert dataset whose observation or action size differs from the generator's environment."""
+    observation_dim = int(env.single_observation_space.shape[0])
+    action_dim = int(env.single_action_space.shape[0])
+    if (dataset.observation_dim, dataset.action_dim) != (observation_dim, action_dim):
+        raise ValueError(
+            f"dataset {config.data_path} holds {dataset.env_id} pairs with observation_dim "
+            f"{dataset.observation_dim} and action_dim {dataset.action_dim}, but {config.generator.env_id} has "
+            f"{observation_dim} and {action_dim}"
+        )
+
+
+def behavior_cloning_start(
+    config: ImitationConfig, env: Any, dataset: Any, run_directory: Path, announce: Callable[[str], None]
+) -> Callable[[Learner], None] | None:
+    """The trainer's ``initialize`` for a behaviour-cloned start on ``dataset``'s pairs (None for a random
+    start): clone and evaluate the clone into ``behavior_cloning.json``, announcing the phases."""
+    if config.behavior_cloning is None:
+        return None
+    observations, actions = dataset.state_action_pairs()
+
+    def initialize(learner: Learner) -> None:
+        announce("cloning")
+        write_json_atomic(
+            run_directory / BEHAVIOR_CLONING_FILE,
+            initialize_by_behavior_cloning(learner, env, observations, actions, config),
+        )
+        announce("training")
+
+    return initialize
+
+
+def training_record(config: ImitationConfig, dataset: Any, learner: Learner) -> dict[str, Any]:
+    """What the run did: its setting, the expert trajectories used, the training Cost Rate, whether it finished."""
+    generator = config.generator
+    return {
+        "algorithm": config.algorithm,
+        "env_id": generator.env_id,
+        "cost_limit": config.cost_limit,
+        "seed": generator.seed,
+        "expert_trajectories": dataset.num_trajectories,
+        "total_env_steps": learner.total_env_steps,
+        "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
+        "finished": learner.epoch >= generator.num_epochs,
+    }
+
+
+def deliver_and_evaluate(
+    record: dict[str, Any], config: ImitationConfig, run_directory: Path, env: Any, announce: Callable[[str], None]
+) -> None:
+    """A finished run's end: with a confidence, deliver a candidate (``safeil.algos.delivery``); then evaluate
+    the run's policy into ``record`` and write it to ``evaluation.json``."""
+    from safeil.algos.evaluation import evaluate_policy, load_policy
+
+    generator = config.generator
+    if generator.confidence is not None:
+        from safeil.algos.delivery import deliver, delivery_summary
+
+        announce("delivering")
+        delivery = deliver(
+            run_directory, env, generator.confidence, config.cost_limit, generator.num_epochs, generator.seed
+        )
+        record["delivery"] = delivery_summary(delivery)
+    # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
+    # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
+    # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
+    # With a confidence, that policy is the delivered candidate (load_policy resolves to it).
+    announce("evaluating")
+    stochastic, _ = load_policy(
+        run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
+    )
+    record.update(evaluate_policy(env, stochastic, config.evaluation_episodes, config.cost_limit).summary())
+    record["policy"] = "stochastic"
+    deterministic, _ = load_policy(run_directory, deterministic=True)
+    record["deterministic"] = evaluate_policy(
+        env, deterministic, config.evaluation_episodes, config.cost_limit
+    ).summary()
+    write_json_atomic(run_directory / EVALUATION_FILE, record)
+
+
+def _no_announcement(phase: str) -> None:
+    """The default ``on_phase``: say nothing."""
+
+
 def train_imitation(
     config: ImitationConfig,
     run_directory: Path,
@@ -273,52 +360,22 @@ def train_imitation(
         (``resume=True``) only re-evaluates.
     """
     from safeil.algos.environments import make_env
-    from safeil.algos.evaluation import evaluate_policy, load_policy
     from safeil.algos.onpolicy import train
     from safeil.algos.run_lock import run_directory_lock
     from safeil.data.format import read_dataset
     from safeil.data.shipped import resolve_dataset
 
     run_directory = Path(run_directory)
+    announce = on_phase if on_phase is not None else _no_announcement
     with run_directory_lock(run_directory):
         generator = config.generator
         dataset = read_dataset(resolve_dataset(config.data_path))
         env = env if env is not None else make_env(generator.env_id, generator.num_envs)
-        observation_dim = int(env.single_observation_space.shape[0])
-        action_dim = int(env.single_action_space.shape[0])
-        if (dataset.observation_dim, dataset.action_dim) != (observation_dim, action_dim):
-            raise ValueError(
-                f"dataset {config.data_path} holds {dataset.env_id} pairs with observation_dim "
-                f"{dataset.observation_dim} and action_dim {dataset.action_dim}, but {generator.env_id} has "
-                f"{observation_dim} and {action_dim}"
-            )
+        check_dataset_fits(config, dataset, env)
         reward_source, used = build_reward_source(config, dataset)
-        if resume:
-            saved = imitation_config_from_dict(json.loads((run_directory / IMITATION_CONFIG_FILE).read_text()))
-            if imitation_config_to_dict(saved) != imitation_config_to_dict(config):
-                raise ValueError(f"config differs from the run's {run_directory / IMITATION_CONFIG_FILE}")
-        else:
-            if (run_directory / CHECKPOINT_FILE).exists():
-                raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
-            run_directory.mkdir(parents=True, exist_ok=True)
-            write_imitation_config(config, run_directory)
-
-        def announce(phase: str) -> None:
-            if on_phase is not None:
-                on_phase(phase)
-
-        initialize = None
-        if config.behavior_cloning is not None:
-            observations, actions = used.state_action_pairs()
-
-            def initialize(learner: Learner) -> None:
-                announce("cloning")
-                write_json_atomic(
-                    run_directory / BEHAVIOR_CLONING_FILE,
-                    initialize_by_behavior_cloning(learner, env, observations, actions, config),
-                )
-                announce("training")
-
+        config_record = imitation_config_to_dict(config)
+        start_or_resume(run_directory, IMITATION_CONFIG_FILE, config_record, _read_imitation_record, resume)
+        initialize = behavior_cloning_start(config, env, used, run_directory, announce)
         if initialize is None or resume:  # a fresh run that clones first says so in initialize
             announce("training")
         learner = train(
@@ -332,39 +389,8 @@ def train_imitation(
             tensorboard=tensorboard,
             initialize=initialize,
         )
-        record: dict[str, Any] = {
-            "algorithm": config.algorithm,
-            "env_id": generator.env_id,
-            "cost_limit": config.cost_limit,
-            "seed": generator.seed,
-            "expert_trajectories": used.num_trajectories,
-            "total_env_steps": learner.total_env_steps,
-            "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
-            "finished": learner.epoch >= generator.num_epochs,
-        }
-        if record["finished"] and generator.confidence is not None:
-            from safeil.algos.delivery import deliver, delivery_summary
-
-            announce("delivering")
-            delivery = deliver(
-                run_directory, env, generator.confidence, config.cost_limit, generator.num_epochs, generator.seed
-            )
-            record["delivery"] = delivery_summary(delivery)
+        record = training_record(config, used, learner)
         if record["finished"]:
-            # The headline figures are those of the stochastic policy pi_theta, the policy whose expected
-            # cost J_c(pi_theta) the Lagrangian constrains (Eq. 4-5) and that produced the training
-            # rollouts; its mean action is a different policy with no such guarantee, reported beside it.
-            # With a confidence, that policy is the delivered candidate (load_policy resolves to it).
-            announce("evaluating")
-            stochastic, _ = load_policy(
-                run_directory, deterministic=False, rng=np.random.default_rng(EVALUATION_NOISE_SEED + generator.seed)
-            )
-            record.update(evaluate_policy(env, stochastic, config.evaluation_episodes, config.cost_limit).summary())
-            record["policy"] = "stochastic"
-            deterministic, _ = load_policy(run_directory, deterministic=True)
-            record["deterministic"] = evaluate_policy(
-                env, deterministic, config.evaluation_episodes, config.cost_limit
-            ).summary()
-            write_json_atomic(run_directory / EVALUATION_FILE, record)
+            deliver_and_evaluate(record, config, run_directory, env, announce)
         env.close()
         return record

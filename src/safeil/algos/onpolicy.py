@@ -9,15 +9,18 @@ arguments:
 3. :func:`compute_advantages` - GAE for reward and for cost;
 4. ``multiplier.update`` - lambda from the epoch's mean episode cost and the cost limit (Eq. 17);
 5. ``policy_step.update`` - TRPO / PPO / CPO on the penalised advantages (Eq. 18);
-6. :func:`~safeil.rl.critic.update_critic` - reward and cost critics;
+6. :func:`update_critics` - reward and cost critics;
 7. the returned metrics are logged by :func:`train`.
+
+What learns (networks, optimisers, multiplier, normaliser, RNG) and what a checkpoint holds of it is the
+:class:`~safeil.algos.learner.Learner` of ``safeil.algos.learner``; the run directory is ``safeil.algos.runs``.
 """
 
 from __future__ import annotations
 
-import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,9 +28,19 @@ from typing import Any
 import numpy as np
 import torch
 
-from safeil.algos.config import OnPolicyConfig, config_from_json, config_to_dict, config_to_json
+from safeil.algos.config import OnPolicyConfig, config_from_dict, config_to_dict
 from safeil.algos.interrupts import RunInterrupted, deferred_interrupts
-from safeil.algos.memory import check_training_fits
+from safeil.algos.learner import (
+    CHECKPOINT_FORMAT,
+    Learner,
+    build_cost_target,
+    build_learner,
+    build_learner_for,
+    build_multiplier,
+    build_policy_step,
+    learner_state_dict,
+    load_learner_state,
+)
 from safeil.algos.policy_files import slim_policy_state
 from safeil.algos.run_lock import run_directory_lock
 from safeil.algos.runs import (
@@ -37,120 +50,39 @@ from safeil.algos.runs import (
     candidate_file,
     load_resume_checkpoint,
     save_checkpoint,
+    start_or_resume,
 )
 from safeil.envs.protocol import SafeVectorEnv
-from safeil.rl.confidence import ConfidenceCostTarget, CostTarget, FixedCostTarget, candidate_epochs
-from safeil.rl.cpo import CPOConfig, CPOStep
+from safeil.rl.confidence import candidate_epochs
 from safeil.rl.critic import update_critic
 from safeil.rl.gae import generalized_advantage_estimation
-from safeil.rl.multipliers import (
-    GradientMultiplier,
-    GradientMultiplierConfig,
-    Multiplier,
-    NoMultiplier,
-    PIDMultiplier,
-    PIDMultiplierConfig,
-)
-from safeil.rl.networks import GaussianPolicy, PolicySnapshot, ValueNetwork
-from safeil.rl.normalization import ObservationNormalizer
-from safeil.rl.policy_step import PolicyBatch, PolicyStep, penalized_advantages
-from safeil.rl.ppo import PPOClipStep, PPOConfig
+from safeil.rl.networks import PolicySnapshot, ValueNetwork
+from safeil.rl.policy_step import PolicyBatch, penalized_advantages
 from safeil.rl.reward_source import EnvironmentReward, RewardSource
 from safeil.rl.rollout import Rollout, collect_rollout
-from safeil.rl.trust_region import TRPOConfig, TRPOStep
 
-CHECKPOINT_FORMAT = "safeil-onpolicy-v1"
-
-
-@dataclass
-class Learner:
-    """Everything that learns, i.e. everything a checkpoint holds.
-
-    The trainer passes these components to the phase functions explicitly; the dataclass only
-    groups them for construction and checkpointing.
-    """
-
-    config: OnPolicyConfig
-    observation_dim: int
-    action_dim: int
-    policy: GaussianPolicy
-    reward_critic: ValueNetwork
-    cost_critic: ValueNetwork
-    reward_critic_optimizer: torch.optim.Adam
-    cost_critic_optimizer: torch.optim.Adam
-    normalizer: ObservationNormalizer
-    policy_step: PolicyStep
-    multiplier: Multiplier
-    cost_target: CostTarget
-    rng: np.random.Generator
-    action_low: tuple[float, ...]
-    action_high: tuple[float, ...]
-    epoch: int = 0
-    total_env_steps: int = 0
-    cumulative_cost: float = 0.0
-
-
-def build_policy_step(config: OnPolicyConfig, policy: GaussianPolicy) -> PolicyStep:
-    step = config.policy_step
-    if isinstance(step, TRPOConfig):
-        return TRPOStep(step)
-    if isinstance(step, PPOConfig):
-        return PPOClipStep(step, policy)
-    if isinstance(step, CPOConfig):
-        return CPOStep(step)
-    raise ValueError(f"unsupported policy step {step!r}")
-
-
-def build_multiplier(config: OnPolicyConfig) -> Multiplier:
-    if isinstance(config.multiplier, GradientMultiplierConfig):
-        return GradientMultiplier(config.multiplier)
-    if isinstance(config.multiplier, PIDMultiplierConfig):
-        return PIDMultiplier(config.multiplier)
-    return NoMultiplier()
-
-
-def build_cost_target(config: OnPolicyConfig) -> CostTarget:
-    """What the multiplier aims at: under d_0 by the safety test's margin with a confidence, else
-    ``config.cost_target``."""
-    if config.confidence is not None:
-        return ConfidenceCostTarget(config.cost_limit, config.confidence)
-    return FixedCostTarget(config.cost_target)
-
-
-def build_learner(
-    config: OnPolicyConfig,
-    observation_dim: int,
-    action_dim: int,
-    action_low: tuple[float, ...] | None = None,
-    action_high: tuple[float, ...] | None = None,
-) -> Learner:
-    """Fresh networks and components, seeded by ``config.seed``; the action bounds (default [-1, 1])
-    are recorded in checkpoints so that a loaded policy clips like the training rollouts."""
-    check_training_fits(config, observation_dim, action_dim)
-    with torch.random.fork_rng():
-        torch.manual_seed(config.seed)
-        policy = GaussianPolicy(
-            observation_dim, action_dim, config.hidden_sizes, config.activation, config.log_std_init
-        )
-        reward_critic = ValueNetwork(observation_dim, config.hidden_sizes, config.activation)
-        cost_critic = ValueNetwork(observation_dim, config.hidden_sizes, config.activation)
-    return Learner(
-        config=config,
-        observation_dim=observation_dim,
-        action_dim=action_dim,
-        policy=policy,
-        reward_critic=reward_critic,
-        cost_critic=cost_critic,
-        reward_critic_optimizer=torch.optim.Adam(reward_critic.parameters(), lr=config.critic_learning_rate),
-        cost_critic_optimizer=torch.optim.Adam(cost_critic.parameters(), lr=config.critic_learning_rate),
-        normalizer=ObservationNormalizer(observation_dim, clip=config.observation_clip),
-        policy_step=build_policy_step(config, policy),
-        multiplier=build_multiplier(config),
-        cost_target=build_cost_target(config),
-        rng=np.random.default_rng(np.random.SeedSequence([config.seed, 1])),
-        action_low=tuple(action_low) if action_low is not None else (-1.0,) * action_dim,
-        action_high=tuple(action_high) if action_high is not None else (1.0,) * action_dim,
-    )
+__all__ = [
+    # The learner and its checkpoint state live in safeil.algos.learner; re-exported as the trainer's parts.
+    "CHECKPOINT_FORMAT",
+    "Advantages",
+    "Learner",
+    "build_cost_target",
+    "build_learner",
+    "build_learner_for",
+    "build_multiplier",
+    "build_policy_step",
+    "compute_advantages",
+    "episode_statistics",
+    "epoch_seed",
+    "learner_state_dict",
+    "load_learner_state",
+    "make_policy_batch",
+    "run_epoch",
+    "save_epoch_state",
+    "state_values",
+    "train",
+    "update_critics",
+]
 
 
 def epoch_seed(seed: int, epoch: int) -> int:
@@ -269,41 +201,10 @@ def make_policy_batch(
     )
 
 
-def run_epoch(
-    learner: Learner, env: SafeVectorEnv, reward_source: RewardSource, config: OnPolicyConfig
-) -> dict[str, float]:
-    """One epoch of training; returns the metrics of the epoch (the row of ``progress.csv``)."""
-    epoch_start = time.perf_counter()
-    rollout = collect_rollout(
-        env,
-        PolicySnapshot(learner.policy),
-        learner.normalizer,
-        config.steps_per_env,
-        seed=epoch_seed(config.seed, learner.epoch),
-        rng=learner.rng,
-        update_normalizer=config.normalize_observations,
-    )
-    time_rollout = time.perf_counter() - epoch_start
-
-    start = time.perf_counter()
-    learning_rewards, reward_metrics = reward_source.rewards(rollout, learner.rng)
-    time_reward = time.perf_counter() - start
-
-    start = time.perf_counter()
-    advantages = compute_advantages(rollout, learning_rewards, learner.reward_critic, learner.cost_critic, config)
-    mean_return, mean_cost, mean_length = episode_statistics(rollout)
-    time_advantages = time.perf_counter() - start
-
-    cost_target = learner.cost_target.update(rollout.episode_costs)
-    multiplier = learner.multiplier.update(mean_cost, cost_target)
-
-    start = time.perf_counter()
-    batch = make_policy_batch(rollout, advantages, multiplier, mean_cost, mean_length, cost_target, config)
-    policy_metrics = learner.policy_step.update(learner.policy, batch, learner.rng)
-    time_policy = time.perf_counter() - start
-
-    start = time.perf_counter()
-    observations = batch.observations
+def update_critics(
+    learner: Learner, observations: torch.Tensor, advantages: Advantages, config: OnPolicyConfig
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Regress the reward critic, then the cost critic, on their lambda-returns; their metrics, in that order."""
     reward_critic_metrics = update_critic(
         learner.reward_critic,
         learner.reward_critic_optimizer,
@@ -322,12 +223,49 @@ def run_epoch(
         config.critic_minibatch_size,
         learner.rng,
     )
-    time_critic = time.perf_counter() - start
+    return reward_critic_metrics, cost_critic_metrics
 
+
+@contextmanager
+def _timed(timings: dict[str, float], name: str) -> Iterator[None]:
+    """Record the wall time of the block as ``timings[name]``."""
+    start = time.perf_counter()
+    yield
+    timings[name] = time.perf_counter() - start
+
+
+def run_epoch(
+    learner: Learner, env: SafeVectorEnv, reward_source: RewardSource, config: OnPolicyConfig
+) -> dict[str, float]:
+    """One epoch of training; returns the metrics of the epoch (the row of ``progress.csv``)."""
+    epoch_start = time.perf_counter()
+    timings: dict[str, float] = {}
+    with _timed(timings, "time_rollout"):
+        rollout = collect_rollout(
+            env,
+            PolicySnapshot(learner.policy),
+            learner.normalizer,
+            config.steps_per_env,
+            seed=epoch_seed(config.seed, learner.epoch),
+            rng=learner.rng,
+            update_normalizer=config.normalize_observations,
+        )
+    with _timed(timings, "time_reward"):
+        learning_rewards, reward_metrics = reward_source.rewards(rollout, learner.rng)
+    with _timed(timings, "time_advantages"):
+        advantages = compute_advantages(rollout, learning_rewards, learner.reward_critic, learner.cost_critic, config)
+        mean_return, mean_cost, mean_length = episode_statistics(rollout)
+    cost_target = learner.cost_target.update(rollout.episode_costs)
+    multiplier = learner.multiplier.update(mean_cost, cost_target)
+    with _timed(timings, "time_policy"):
+        batch = make_policy_batch(rollout, advantages, multiplier, mean_cost, mean_length, cost_target, config)
+        policy_metrics = learner.policy_step.update(learner.policy, batch, learner.rng)
+    with _timed(timings, "time_critic"):
+        reward_critic_metrics, cost_critic_metrics = update_critics(learner, batch.observations, advantages, config)
     learner.epoch += 1
     learner.total_env_steps += rollout.num_steps
     learner.cumulative_cost += float(rollout.costs.sum())
-    time_epoch = time.perf_counter() - epoch_start
+    timings["time_epoch"] = time.perf_counter() - epoch_start
     metrics: dict[str, float] = {
         "epoch": float(learner.epoch),
         "env_steps": float(learner.total_env_steps),
@@ -347,89 +285,90 @@ def run_epoch(
     }
     metrics.update(policy_metrics)
     metrics.update({f"reward_{key}": value for key, value in reward_metrics.items()})
-    metrics.update(
-        {
-            "time_rollout": time_rollout,
-            "time_env": rollout.env_seconds,
-            "time_reward": time_reward,
-            "time_advantages": time_advantages,
-            "time_policy": time_policy,
-            "time_critic": time_critic,
-            "time_epoch": time_epoch,
-            "steps_per_second": rollout.num_steps / time_epoch,
-        }
-    )
+    metrics.update(_timing_metrics(timings, rollout))
     return metrics
 
 
-def learner_state_dict(learner: Learner, reward_source: RewardSource, env_id: str) -> dict[str, Any]:
-    """The full training state (see ``safeil.algos.runs``); tensors and plain containers only."""
+def _timing_metrics(timings: dict[str, float], rollout: Rollout) -> dict[str, float]:
+    """The epoch's wall times by phase (``time_env``: inside the environment), and its throughput."""
     return {
-        "format": CHECKPOINT_FORMAT,
-        "epoch": learner.epoch,
-        "total_env_steps": learner.total_env_steps,
-        "cumulative_cost": learner.cumulative_cost,
-        "policy": learner.policy.state_dict(),
-        "reward_critic": learner.reward_critic.state_dict(),
-        "cost_critic": learner.cost_critic.state_dict(),
-        "reward_critic_optimizer": learner.reward_critic_optimizer.state_dict(),
-        "cost_critic_optimizer": learner.cost_critic_optimizer.state_dict(),
-        "normalizer": learner.normalizer.state_dict(),
-        "policy_step": learner.policy_step.state_dict(),
-        "multiplier": learner.multiplier.state_dict(),
-        "cost_target": learner.cost_target.state_dict(),
-        "reward_source": reward_source.state_dict(),
-        # The generator state holds 128-bit integers; JSON keeps it a plain string.
-        "rng": json.dumps(learner.rng.bit_generator.state),
-        "metadata": {
-            "env_id": env_id,
-            "observation_dim": learner.observation_dim,
-            "action_dim": learner.action_dim,
-            "action_low": list(learner.action_low),
-            "action_high": list(learner.action_high),
-            "algorithm": learner.config.algorithm,
-            "cost_limit": learner.config.cost_limit,
-            "config": config_to_json(learner.config),
-        },
+        "time_rollout": timings["time_rollout"],
+        "time_env": rollout.env_seconds,
+        "time_reward": timings["time_reward"],
+        "time_advantages": timings["time_advantages"],
+        "time_policy": timings["time_policy"],
+        "time_critic": timings["time_critic"],
+        "time_epoch": timings["time_epoch"],
+        "steps_per_second": rollout.num_steps / timings["time_epoch"],
     }
 
 
-def load_learner_state(learner: Learner, reward_source: RewardSource, state: dict[str, Any]) -> None:
-    """Restore a :func:`learner_state_dict` into ``learner`` (and ``reward_source``)."""
-    if state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"unsupported checkpoint format {state.get('format')!r}; expected {CHECKPOINT_FORMAT}")
-    metadata = state["metadata"]
-    if (metadata["observation_dim"], metadata["action_dim"]) != (learner.observation_dim, learner.action_dim):
-        raise ValueError(
-            f"checkpoint is for observation_dim {metadata['observation_dim']} and action_dim "
-            f"{metadata['action_dim']}, but the environment has observation_dim {learner.observation_dim} "
-            f"and action_dim {learner.action_dim}"
-        )
-    learner.policy.load_state_dict(state["policy"])
-    learner.reward_critic.load_state_dict(state["reward_critic"])
-    learner.cost_critic.load_state_dict(state["cost_critic"])
-    learner.reward_critic_optimizer.load_state_dict(state["reward_critic_optimizer"])
-    learner.cost_critic_optimizer.load_state_dict(state["cost_critic_optimizer"])
-    learner.normalizer.load_state_dict(state["normalizer"])
-    learner.policy_step.load_state_dict(state["policy_step"])
-    learner.multiplier.load_state_dict(state["multiplier"])
-    learner.cost_target.load_state_dict(state.get("cost_target", {}))  # absent in runs without a confidence
-    reward_source.load_state_dict(state["reward_source"])
-    learner.rng.bit_generator.state = json.loads(state["rng"])
-    learner.epoch = int(state["epoch"])
-    learner.total_env_steps = int(state["total_env_steps"])
-    learner.cumulative_cost = float(state["cumulative_cost"])
+def save_epoch_state(
+    learner: Learner,
+    reward_source: RewardSource,
+    config: OnPolicyConfig,
+    run_directory: Path,
+    candidates: set[int],
+    stopping: bool,
+) -> None:
+    """After an epoch: checkpoint when one is due (every ``config.checkpoint_every`` epochs, after the last
+    epoch, and before a stop), and keep the policy of a candidate epoch for the delivery
+    (``safeil.algos.delivery``)."""
+    due = stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs
+    candidate = learner.epoch in candidates
+    if not (due or candidate):
+        return
+    state = learner_state_dict(learner, reward_source, config.env_id)
+    if due:
+        save_checkpoint(run_directory / CHECKPOINT_FILE, state, keep_previous=True)
+    if candidate:
+        path = candidate_file(run_directory, learner.epoch)
+        path.parent.mkdir(exist_ok=True)
+        save_checkpoint(path, slim_policy_state(state))
 
 
-def build_learner_for(config: OnPolicyConfig, env: SafeVectorEnv) -> Learner:
-    """:func:`build_learner` with the dimensions and action bounds of ``env``."""
-    return build_learner(
-        config,
-        int(np.prod(env.single_observation_space.shape)),
-        int(np.prod(env.single_action_space.shape)),
-        tuple(np.asarray(env.single_action_space.low, dtype=float).reshape(-1).tolist()),
-        tuple(np.asarray(env.single_action_space.high, dtype=float).reshape(-1).tolist()),
-    )
+def _run_epochs(
+    learner: Learner,
+    env: SafeVectorEnv,
+    reward_source: RewardSource,
+    config: OnPolicyConfig,
+    run_directory: Path,
+    log: ProgressLog,
+    on_epoch: Callable[[dict[str, float]], None] | None,
+    max_epochs: int | None,
+) -> None:
+    """Epochs to the run's last (or ``max_epochs`` of them), each saved as due and logged; a stop signal
+    ends the run once the epoch in progress is checkpointed (:class:`RunInterrupted`)."""
+    candidates = set() if config.confidence is None else set(candidate_epochs(config.num_epochs, config.confidence))
+    epochs_run = 0
+    with deferred_interrupts() as interrupt:
+        while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
+            metrics = run_epoch(learner, env, reward_source, config)
+            epochs_run += 1
+            start = time.perf_counter()
+            stopping = interrupt.signal_name is not None
+            save_epoch_state(learner, reward_source, config, run_directory, candidates, stopping)
+            metrics["time_checkpoint"] = time.perf_counter() - start
+            log.write(metrics)
+            if on_epoch is not None:
+                on_epoch(metrics)
+            if stopping:
+                raise RunInterrupted(str(interrupt.signal_name), learner.epoch, str(run_directory))
+
+
+@contextmanager
+def _torch_threads(count: int) -> Iterator[None]:
+    """Run the block with ``count`` torch threads, restoring the previous count after it."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _read_config_record(data: dict[str, Any]) -> dict[str, Any]:
+    return config_to_dict(config_from_dict(data))
 
 
 def train(
@@ -467,57 +406,17 @@ def train(
         if env.num_envs != config.num_envs:
             raise ValueError(f"env has {env.num_envs} sub-environments, config.num_envs is {config.num_envs}")
         learner = build_learner_for(config, env)
-        checkpoint_path = run_directory / CHECKPOINT_FILE
-        config_path = run_directory / CONFIG_FILE
+        start_or_resume(run_directory, CONFIG_FILE, config_to_dict(config), _read_config_record, resume)
         if resume:
-            saved = config_from_json(config_path.read_text())
-            if config_to_dict(saved) != config_to_dict(config):
-                raise ValueError(f"config differs from the run's {config_path}; resume with the saved config")
             load_learner_state(learner, reward_source, load_resume_checkpoint(run_directory)[0])
-        else:
-            if checkpoint_path.exists():
-                raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
-            run_directory.mkdir(parents=True, exist_ok=True)
-            config_path.write_text(config_to_json(config) + "\n")
-
-        previous_threads = torch.get_num_threads()
-        torch.set_num_threads(config.torch_threads)
-        if initialize is not None and not resume:
-            # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
-            # behaviour-cloned start must be the same for the same seed.
-            try:
+        with _torch_threads(config.torch_threads):
+            if initialize is not None and not resume:
+                # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
+                # behaviour-cloned start must be the same for the same seed.
                 initialize(learner)
-            except BaseException:
-                torch.set_num_threads(previous_threads)
-                raise
-        log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
-        candidates = set() if config.confidence is None else set(candidate_epochs(config.num_epochs, config.confidence))
-        try:
-            epochs_run = 0
-            with deferred_interrupts() as interrupt:
-                while learner.epoch < config.num_epochs and (max_epochs is None or epochs_run < max_epochs):
-                    metrics = run_epoch(learner, env, reward_source, config)
-                    epochs_run += 1
-                    start = time.perf_counter()
-                    stopping = interrupt.signal_name is not None
-                    checkpoint = (
-                        stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs
-                    )
-                    if checkpoint or learner.epoch in candidates:
-                        state = learner_state_dict(learner, reward_source, config.env_id)
-                    if checkpoint:
-                        save_checkpoint(checkpoint_path, state, keep_previous=True)
-                    if learner.epoch in candidates:  # kept for the delivery (safeil.algos.delivery)
-                        path = candidate_file(run_directory, learner.epoch)
-                        path.parent.mkdir(exist_ok=True)
-                        save_checkpoint(path, slim_policy_state(state))
-                    metrics["time_checkpoint"] = time.perf_counter() - start
-                    log.write(metrics)
-                    if on_epoch is not None:
-                        on_epoch(metrics)
-                    if stopping:
-                        raise RunInterrupted(str(interrupt.signal_name), learner.epoch, str(run_directory))
-        finally:
-            log.close()
-            torch.set_num_threads(previous_threads)
+            log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
+            try:
+                _run_epochs(learner, env, reward_source, config, run_directory, log, on_epoch, max_epochs)
+            finally:
+                log.close()
         return learner

@@ -25,6 +25,7 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -218,6 +219,44 @@ def load_resume_checkpoint(run_directory: Path) -> tuple[dict[str, Any], Path]:
     if all(problem.endswith("is missing") for problem in problems):
         raise FileNotFoundError(f"no checkpoint in {run_directory} to resume from")
     raise CheckpointError(run_directory, "no good checkpoint to resume from (" + "; ".join(problems) + ")")
+
+
+def write_config_record(path: Path, record: dict[str, Any]) -> None:
+    """Write a resolved config (its JSON-ready dict) as the run's record: indented, key-sorted JSON."""
+    Path(path).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
+
+
+def start_or_resume(
+    run_directory: Path,
+    config_file: str,
+    record: dict[str, Any],
+    read_record: Callable[[dict[str, Any]], dict[str, Any]],
+    resume: bool,
+) -> None:
+    """Open ``run_directory`` for a new run, or check that the run to resume there is the same run.
+
+    A new run is refused in a directory that already holds a checkpoint; otherwise the directory is
+    created and ``record`` written to ``config_file``. On resume, the recorded config read back through
+    ``read_record`` (the config's own parser and dict form, so its defaults and checks apply as to
+    ``record``) must equal ``record``. The checkpoint itself is loaded by the trainer.
+
+    Args:
+        run_directory: the run directory.
+        config_file: the record's file name in it (``CONFIG_FILE``, ``IMITATION_CONFIG_FILE``).
+        record: the JSON-ready dict of the config the caller runs.
+        read_record: the recorded JSON object to the dict of the config it describes.
+        resume: whether the caller resumes the run.
+    """
+    run_directory = Path(run_directory)
+    path = run_directory / config_file
+    if resume:
+        if read_record(json.loads(path.read_text())) != record:
+            raise ValueError(f"config differs from the run's {path}; resume with the saved config")
+        return
+    if (run_directory / CHECKPOINT_FILE).exists():
+        raise ValueError(f"{run_directory} already holds a run; resume it or choose another directory")
+    run_directory.mkdir(parents=True, exist_ok=True)
+    write_config_record(path, record)
 
 
 def resolve_checkpoint(path: Path) -> Path:
