@@ -1,7 +1,8 @@
 """Expert datasets: the on-disk format, collection from expert policies, merging, Minari interchange.
 
 * :mod:`safeil.data.dataset`: :class:`Trajectory`, :class:`ExpertDataset`, merging, cost filters;
-* :mod:`safeil.data.format`: the HDF5 format (``docs/data_format.md``), :func:`write_dataset`, :func:`read_dataset`;
+* :mod:`safeil.data.format`: the HDF5 format (``docs/data_format.md``) and :func:`write_dataset`;
+  :mod:`safeil.data.reader`: :func:`read_dataset` and its checks; :mod:`safeil.data.integrity`: the digests;
 * :mod:`safeil.data.collect`: sampling an expert until the safe/unsafe quotas are met;
 * :mod:`safeil.data.recipes`: the shipped mixture recipes (PointGoal1: 3 experts x (10 safe + 5 unsafe));
 * :mod:`safeil.data.minari_io`: export to / import from Minari (optional extra);
