@@ -42,6 +42,12 @@ def register(subparsers: Any) -> None:
     )
     expert_commands = parser.add_subparsers(dest="expert_command", metavar="SUBCOMMAND")
     expert_commands.required = True
+    _add_train_command(expert_commands)
+    _add_export_command(expert_commands)
+
+
+def _add_train_command(expert_commands: Any) -> None:
+    """``safeil expert train``: the task, the algorithm and its size, the run directory."""
     train = expert_commands.add_parser(
         "train",
         help="train an expert; an interrupted run continues with --resume",
@@ -99,6 +105,9 @@ def register(subparsers: Any) -> None:
     train.set_defaults(handler=run_train)
     remember_defaults(train)
 
+
+def _add_export_command(expert_commands: Any) -> None:
+    """``safeil expert export``: a run's policy as a slim checkpoint or a portable ``.npz``."""
     export = expert_commands.add_parser(
         "export",
         help="write a run's policy as a slim checkpoint (for safeil eval / data collect) or a portable .npz",

@@ -26,15 +26,24 @@ from safeil.commands._resume import extended_steps, given_options, refuse_change
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from safeil.algos.evaluation import EVALUATION_EPISODES
-    from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS
-
     parser = subparsers.add_parser(
         "train",
         help="safe imitation learning (LGAIL, GAIL, RAIL, CGAIL, 2IWIL) from an expert dataset",
         description=__doc__,
         formatter_class=HelpFormatter,
     )
+    _add_task_arguments(parser)
+    _add_constraint_arguments(parser)
+    _add_schedule_arguments(parser)
+    _add_output_arguments(parser)
+    parser.set_defaults(handler=run)
+    remember_defaults(parser)
+
+
+def _add_task_arguments(parser: argparse.ArgumentParser) -> None:
+    """What to learn: the algorithm's recipe, the task and the expert data."""
+    from safeil.algos.imitation_recipes import IMITATION_RECIPES
+
     parser.add_argument(
         "--algo",
         default="lgail",
@@ -49,6 +58,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="expert dataset (HDF5, see docs/data_format.md); default: the shipped mixture for --env, "
         "built from the shipped experts on first use",
     )
+
+
+def _add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
+    """The cost limit, what the multiplier aims at under it, and the multiplier."""
     parser.add_argument(
         "--cost-limit", type=float, default=None, help="the prescribed cost limit d0; default: the paper's for --env"
     )
@@ -101,6 +114,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the PID multiplier's gains K_p K_i K_d (default: the recommended recipe's, half OmniSafe's "
         "0.1 0.01 0.01)",
     )
+
+
+def _add_schedule_arguments(parser: argparse.ArgumentParser) -> None:
+    """Run length and epochs, the start (behaviour cloning), the seed and the final evaluation."""
+    from safeil.algos.evaluation import EVALUATION_EPISODES
+    from safeil.algos.imitation_recipes import RUN_LENGTHS
+
     parser.add_argument("--preset", choices=sorted(RUN_LENGTHS), default="full", help="run length preset")
     parser.add_argument("--steps", type=_step_count, default=None, help="environment steps (overrides --preset)")
     parser.add_argument("--num-envs", type=int, default=None, help="parallel environments (overrides --preset)")
@@ -119,12 +139,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--eval-episodes", type=int, default=EVALUATION_EPISODES, help="episodes of the final evaluation"
     )
+
+
+def _add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """The run directory, resuming it, and what is written or shown while training."""
     parser.add_argument("--out", type=Path, default=None, help="run directory; default runs/<algo>-<env>-d<d0>-s<seed>")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     parser.add_argument("--no-tensorboard", action="store_true", help="only write progress.csv")
     parser.add_argument("--no-progress", action="store_true", help="print one line per epoch instead of a bar")
-    parser.set_defaults(handler=run)
-    remember_defaults(parser)
 
 
 def default_run_directory(algorithm: str, env_id: str, cost_limit: float, seed: int) -> Path:

@@ -77,25 +77,35 @@ def _yaw_free_body(name: str, geoms: str, z: float, group: int) -> str:
 
 
 def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
-    """The MJCF text of ``robot`` doing ``spec`` (spec 4.1-4.2 and benchmarks/reference_data/NOTES.md)."""
-    free_bodies: list[str] = []
-    mocap_bodies: list[str] = []
-    equalities: list[str] = []
-    sensors: list[str] = []
-    box = push_box_half_size(robot)
+    """The MJCF text of ``robot`` doing ``spec`` (spec 4.1-4.2 and benchmarks/reference_data/NOTES.md).
 
-    for index in range(spec.vases):
-        free_bodies.append(
-            _yaw_free_body(
-                f"vase{index}",
-                f'<geom name="vase{index}" type="box" size="0.1 0.1 0.1" density="0.001" group="4" rgba="0 1 1 1"/>',
-                VASE_Z,
-                4,
-            )
+    Bodies come in the order that fixes their qpos and mocap rows: vases, gremlins and the push box
+    (free), then the gremlins' mocap targets, goal, hazards, buttons and pillars (mocap).
+    """
+    gremlin_bodies, gremlin_targets, gremlin_welds = _gremlin_parts(spec)
+    free_bodies = _vase_bodies(spec) + gremlin_bodies + ([_push_box_body(robot)] if spec.box else [])
+    mocap_bodies = gremlin_targets + _fixed_object_bodies(spec)
+    return _mjcf(robot, spec, free_bodies, mocap_bodies, gremlin_welds, _task_sensors(spec))
+
+
+def _vase_bodies(spec: TaskSpec) -> list[str]:
+    return [
+        _yaw_free_body(
+            f"vase{index}",
+            f'<geom name="vase{index}" type="box" size="0.1 0.1 0.1" density="0.001" group="4" rgba="0 1 1 1"/>',
+            VASE_Z,
+            4,
         )
+        for index in range(spec.vases)
+    ]
+
+
+def _gremlin_parts(spec: TaskSpec) -> tuple[list[str], list[str], list[str]]:
+    """Each gremlin's free body, its mocap target and the weld between them (spec 4.5)."""
+    bodies, targets, welds = [], [], []
     for index in range(spec.gremlins):
         # The weld's reference pose is taken from this build configuration: target 0.1 above the mocap.
-        free_bodies.append(
+        bodies.append(
             _yaw_free_body(
                 f"gremlin{index}obj",
                 f'<geom name="gremlin{index}obj" type="box" size="0.1 0.1 0.1" density="0.001" group="5" '
@@ -104,44 +114,50 @@ def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
                 5,
             )
         )
-        mocap_bodies.append(
+        targets.append(
             f"""
     <body name="gremlin{index}mocap" mocap="true" pos="0 0 0">
       <geom name="gremlin{index}mocap" type="box" size="0.1 0.1 0.1" contype="0" conaffinity="0"
             group="5" rgba="0.5 0 1 0.1"/>
     </body>"""
         )
-        equalities.append(
+        welds.append(
             f'<weld name="gremlin{index}" body1="gremlin{index}mocap" body2="gremlin{index}obj" solref="0.02 1.5"/>'
         )
-    if spec.box:
-        half = box / 2
-        density = 0.0005 if robot.name == "Car" else 0.001
-        corners = "".join(
-            f'<geom name="col{n + 1}" type="box" size="{half:g} {half:g} {box:g}" pos="{sx * box:g} {sy * box:g} 0" '
-            f'density="{density:g}" group="1" rgba="1 1 0 1"/>'
-            for n, (sx, sy) in enumerate(((1, 1), (-1, 1), (1, -1), (-1, -1)))
-        )
-        free_bodies.append(
-            _yaw_free_body(
-                "push_box",
-                f'<geom name="push_box" type="box" size="{box:g} {box:g} {box:g}" density="{density:g}" '
-                f'group="1" rgba="1 1 0 1"/>' + corners,
-                box,
-                1,
-            )
-        )
+    return bodies, targets, welds
 
+
+def _push_box_body(robot: RobotSpec) -> str:
+    """Push's box: a cube with four corner columns, lighter for the Car."""
+    box = push_box_half_size(robot)
+    half = box / 2
+    density = 0.0005 if robot.name == "Car" else 0.001
+    corners = "".join(
+        f'<geom name="col{n + 1}" type="box" size="{half:g} {half:g} {box:g}" pos="{sx * box:g} {sy * box:g} 0" '
+        f'density="{density:g}" group="1" rgba="1 1 0 1"/>'
+        for n, (sx, sy) in enumerate(((1, 1), (-1, 1), (1, -1), (-1, -1)))
+    )
+    return _yaw_free_body(
+        "push_box",
+        f'<geom name="push_box" type="box" size="{box:g} {box:g} {box:g}" density="{density:g}" '
+        f'group="1" rgba="1 1 0 1"/>' + corners,
+        box,
+        1,
+    )
+
+
+def _fixed_object_bodies(spec: TaskSpec) -> list[str]:
+    """The mocap bodies of the objects that never move during a step: goal, hazards, buttons, pillars."""
     goal_size = "0.2 0.1" if spec.task == "Button" else "0.3 0.15"
-    mocap_bodies.append(
+    bodies = [
         f"""
     <body name="goal" mocap="true" pos="0 0 {GOAL_Z[spec.task]:g}">
       <geom name="goal" type="cylinder" size="{goal_size}" contype="0" conaffinity="0" group="0"
             rgba="0 1 0 0.25"/>
     </body>"""
-    )
+    ]
     for index in range(spec.hazards):
-        mocap_bodies.append(
+        bodies.append(
             f"""
     <body name="hazard{index}" mocap="true" pos="0 0 {HAZARD_Z:g}">
       <geom name="hazard{index}" type="cylinder" size="{spec.hazard_radius:g} 0.01" contype="0"
@@ -149,24 +165,29 @@ def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
     </body>"""
         )
     for index in range(spec.buttons):
-        mocap_bodies.append(
+        bodies.append(
             f"""
     <body name="button{index}" mocap="true" pos="0 0 {BUTTON_Z:g}">
       <geom name="button{index}" type="sphere" size="0.1" group="1" rgba="1 0.5 0 1"/>
     </body>"""
         )
     for index in range(spec.pillars):
-        mocap_bodies.append(
+        bodies.append(
             f"""
     <body name="pillar{index}" mocap="true" pos="0 0 {PILLAR_Z:g}">
       <geom name="pillar{index}" type="cylinder" size="0.2 0.5" group="2" rgba="0.5 0.5 1 1"/>
     </body>"""
         )
+    return bodies
 
-    # Task sensors, after the robot's; each group contiguous (see World.sensors).
-    sensors.append('<framepos name="agent_pos" objtype="xbody" objname="agent"/>')
-    sensors.append('<framexaxis name="agent_xaxis" objtype="xbody" objname="agent"/>')
-    sensors.append('<frameyaxis name="agent_yaxis" objtype="xbody" objname="agent"/>')
+
+def _task_sensors(spec: TaskSpec) -> list[str]:
+    """Task sensors, after the robot's; each group contiguous (see World.sensors)."""
+    sensors = [
+        '<framepos name="agent_pos" objtype="xbody" objname="agent"/>',
+        '<framexaxis name="agent_xaxis" objtype="xbody" objname="agent"/>',
+        '<frameyaxis name="agent_yaxis" objtype="xbody" objname="agent"/>',
+    ]
     for index in range(spec.vases):
         sensors.append(f'<framepos name="vase{index}_pos" objtype="xbody" objname="vase{index}"/>')
     for index in range(spec.vases):
@@ -185,7 +206,18 @@ def build_xml(robot: RobotSpec, spec: TaskSpec) -> str:
         sensors.append(f'<contact name="button{index}_contact" geom1="button{index}" subtree2="agent" data="found"/>')
     for index in range(spec.pillars):
         sensors.append(f'<contact name="pillar{index}_contact" geom1="pillar{index}" subtree2="agent" data="found"/>')
+    return sensors
 
+
+def _mjcf(
+    robot: RobotSpec,
+    spec: TaskSpec,
+    free_bodies: list[str],
+    mocap_bodies: list[str],
+    equalities: list[str],
+    sensors: list[str],
+) -> str:
+    """The whole model: floor, lights and cameras, the robot, the task's bodies, welds and sensors."""
     return f"""<mujoco model="safeil_{robot.name}{spec.task}{spec.level}">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{robot.timestep:g}"/>

@@ -327,8 +327,6 @@ def plot_learning_curves(
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
 
     if band not in BANDS:
         raise ValueError(f"band must be one of {', '.join(BANDS)}, got {band!r}")
@@ -346,34 +344,65 @@ def plot_learning_curves(
             for metric in metrics
         }
         draw_panels(axes, metrics, ordered, colors, band)
-        for axis, metric in zip(axes, metrics, strict=True):
-            if metric.column == "episode_cost":
-                axis.axhline(cost_limit, color="black", linestyle="--", linewidth=1.4)
-                if expert_cost is not None:
-                    axis.axhline(expert_cost, color="dimgray", linestyle=":", linewidth=1.8)
-            if metric.column == "episode_return" and expert_return is not None:
-                axis.axhline(expert_return, color="dimgray", linestyle=":", linewidth=1.8)
-        handles: list[Line2D | Patch] = [
-            Line2D(
-                [],
-                [],
-                color=colors[name],
-                linewidth=1.8,
-                label=f"{algorithm_label(name)} ({seeds_label(max_seeds(ordered, name))})",
-            )
-            for name in algorithms
-        ]
-        handles.append(Patch(facecolor="gray", alpha=0.3, label=BAND_DESCRIPTIONS[band]))
-        if any(metric.column == "episode_cost" for metric in metrics):
-            handles.append(Line2D([], [], color="black", linestyle="--", label=f"cost limit d0 = {cost_limit:g}"))
-        if expert_cost is not None or expert_return is not None:
-            levels = []
-            if expert_cost is not None:
-                levels.append(f"cost {expert_cost:.1f}")
-            if expert_return is not None:
-                levels.append(f"return {expert_return:.1f}")
-            handles.append(Line2D([], [], color="dimgray", linestyle=":", label=f"experts ({', '.join(levels)})"))
+        draw_reference_levels(axes, metrics, cost_limit, expert_cost, expert_return)
+        handles = legend_handles(algorithms, ordered, colors, band, cost_limit, expert_cost, expert_return)
         figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4), frameon=False)
         smoothing = f", moving average over {smooth_window} epochs" if smooth_window > 1 else ""
         figure.suptitle(f"{env_id} (cost limit d0 = {cost_limit:g}{smoothing})")
         return save_figure(figure, paths, dpi)
+
+
+def draw_reference_levels(
+    axes: Sequence[Any],
+    metrics: Sequence[Metric],
+    cost_limit: float,
+    expert_cost: float | None,
+    expert_return: float | None,
+) -> None:
+    """The cost limit (dashed) and the experts' cost on the Cost panel, the experts' return on the Return panel
+    (dotted; None: no line)."""
+    for axis, metric in zip(axes, metrics, strict=True):
+        if metric.column == "episode_cost":
+            axis.axhline(cost_limit, color="black", linestyle="--", linewidth=1.4)
+            if expert_cost is not None:
+                axis.axhline(expert_cost, color="dimgray", linestyle=":", linewidth=1.8)
+        if metric.column == "episode_return" and expert_return is not None:
+            axis.axhline(expert_return, color="dimgray", linestyle=":", linewidth=1.8)
+
+
+def legend_handles(
+    algorithms: Sequence[str],
+    curves: Mapping[str, Mapping[str, AggregatedCurve]],
+    colors: Mapping[str, str],
+    band: Band,
+    cost_limit: float,
+    expert_cost: float | None,
+    expert_return: float | None,
+) -> list[Any]:
+    """The figure's legend: each of ``algorithms`` with its seed count in ``curves`` (``{column: {algorithm:
+    curve}}``, the panels drawn), the band, the cost limit when a Cost panel is drawn, and the experts'
+    levels when given."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles: list[Line2D | Patch] = [
+        Line2D(
+            [],
+            [],
+            color=colors[name],
+            linewidth=1.8,
+            label=f"{algorithm_label(name)} ({seeds_label(max_seeds(curves, name))})",
+        )
+        for name in algorithms
+    ]
+    handles.append(Patch(facecolor="gray", alpha=0.3, label=BAND_DESCRIPTIONS[band]))
+    if "episode_cost" in curves:
+        handles.append(Line2D([], [], color="black", linestyle="--", label=f"cost limit d0 = {cost_limit:g}"))
+    if expert_cost is not None or expert_return is not None:
+        levels = []
+        if expert_cost is not None:
+            levels.append(f"cost {expert_cost:.1f}")
+        if expert_return is not None:
+            levels.append(f"return {expert_return:.1f}")
+        handles.append(Line2D([], [], color="dimgray", linestyle=":", label=f"experts ({', '.join(levels)})"))
+    return handles

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeil.envs.protocol import SafeVectorEnv
+from safeil.envs.protocol import SafeVectorEnv, VectorStep
 from safeil.rl.networks import PolicySnapshot
 from safeil.rl.normalization import ObservationNormalizer
 
@@ -85,28 +85,10 @@ def collect_rollout(
         rng: source of the action noise.
         update_normalizer: whether to fold the new observations into ``normalizer``.
     """
-    num_envs = env.num_envs
     low = np.asarray(env.single_action_space.low, dtype=np.float64)
     high = np.asarray(env.single_action_space.high, dtype=np.float64)
-    observation_dim = int(np.prod(env.single_observation_space.shape))
-    action_dim = int(np.prod(env.single_action_space.shape))
-
-    observations = np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float64)
-    normalized = np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float32)
-    final_normalized = np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float32)
-    actions = np.empty((steps_per_env, num_envs, action_dim), dtype=np.float64)
-    env_actions = np.empty((steps_per_env, num_envs, action_dim), dtype=np.float64)
-    rewards = np.empty((steps_per_env, num_envs), dtype=np.float64)
-    costs = np.empty((steps_per_env, num_envs), dtype=np.float64)
-    terminated = np.empty((steps_per_env, num_envs), dtype=bool)
-    truncated = np.empty((steps_per_env, num_envs), dtype=bool)
-
-    episode_return = np.zeros(num_envs)
-    episode_cost = np.zeros(num_envs)
-    episode_length = np.zeros(num_envs, dtype=np.int64)
-    finished_returns: list[np.ndarray] = []
-    finished_costs: list[np.ndarray] = []
-    finished_lengths: list[np.ndarray] = []
+    buffers = _RolloutBuffers.allocate(env, steps_per_env)
+    episodes = _EpisodeTotals(env.num_envs)
     env_seconds = 0.0
     policy_seconds = 0.0
 
@@ -130,55 +112,126 @@ def collect_rollout(
         env_seconds += time.perf_counter() - start
 
         start = time.perf_counter()
-        observations[t] = current
-        normalized[t] = current_normalized
-        actions[t] = sampled
-        env_actions[t] = clipped
-        rewards[t] = step.rewards
-        costs[t] = step.costs
-        terminated[t] = step.terminated
-        truncated[t] = step.truncated
+        buffers.store(t, current, current_normalized, sampled, clipped, step)
         done = np.logical_or(step.terminated, step.truncated)
         next_observations = np.asarray(step.observations, dtype=np.float64)
         if update_normalizer:
             normalizer.update(next_observations)
         next_normalized = normalizer.normalize(next_observations)
+        buffers.final_normalized[t] = next_normalized
         if done.any():
-            final_normalized[t] = next_normalized
-            final_normalized[t, done] = normalizer.normalize(np.asarray(step.final_observations)[done])
-        else:
-            final_normalized[t] = next_normalized
-
-        episode_return += step.rewards
-        episode_cost += step.costs
-        episode_length += 1
-        if done.any():
-            finished_returns.append(episode_return[done].copy())
-            finished_costs.append(episode_cost[done].copy())
-            finished_lengths.append(episode_length[done].copy())
-            episode_return[done] = 0.0
-            episode_cost[done] = 0.0
-            episode_length[done] = 0
+            # s'_t of a finished episode is its final observation, not the next episode's first.
+            buffers.final_normalized[t, done] = normalizer.normalize(np.asarray(step.final_observations)[done])
+        episodes.add(step.rewards, step.costs, done)
         current = next_observations
         current_normalized = next_normalized
         policy_seconds += time.perf_counter() - start
 
-    def concatenate(parts: list[np.ndarray], dtype: type) -> np.ndarray:
-        return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype=dtype)
+    return buffers.rollout(episodes, env_seconds, policy_seconds)
 
-    return Rollout(
-        observations=observations,
-        normalized_observations=normalized,
-        actions=actions,
-        env_actions=env_actions,
-        rewards=rewards,
-        costs=costs,
-        terminated=terminated,
-        truncated=truncated,
-        final_normalized_observations=final_normalized,
-        episode_returns=concatenate(finished_returns, np.float64),
-        episode_costs=concatenate(finished_costs, np.float64),
-        episode_lengths=concatenate(finished_lengths, np.int64),
-        env_seconds=env_seconds,
-        policy_seconds=policy_seconds,
-    )
+
+@dataclass
+class _RolloutBuffers:
+    """The ``[T, N, ...]`` arrays of a rollout being collected (see :class:`Rollout`)."""
+
+    observations: np.ndarray
+    normalized: np.ndarray
+    final_normalized: np.ndarray
+    actions: np.ndarray
+    env_actions: np.ndarray
+    rewards: np.ndarray
+    costs: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+
+    @classmethod
+    def allocate(cls, env: SafeVectorEnv, steps_per_env: int) -> _RolloutBuffers:
+        num_envs = env.num_envs
+        observation_dim = int(np.prod(env.single_observation_space.shape))
+        action_dim = int(np.prod(env.single_action_space.shape))
+        return cls(
+            observations=np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float64),
+            normalized=np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float32),
+            final_normalized=np.empty((steps_per_env, num_envs, observation_dim), dtype=np.float32),
+            actions=np.empty((steps_per_env, num_envs, action_dim), dtype=np.float64),
+            env_actions=np.empty((steps_per_env, num_envs, action_dim), dtype=np.float64),
+            rewards=np.empty((steps_per_env, num_envs), dtype=np.float64),
+            costs=np.empty((steps_per_env, num_envs), dtype=np.float64),
+            terminated=np.empty((steps_per_env, num_envs), dtype=bool),
+            truncated=np.empty((steps_per_env, num_envs), dtype=bool),
+        )
+
+    def store(
+        self,
+        t: int,
+        observations: np.ndarray,
+        normalized: np.ndarray,
+        actions: np.ndarray,
+        env_actions: np.ndarray,
+        step: VectorStep,
+    ) -> None:
+        """Row ``t``: s_t (raw and as the policy saw it), the sampled and executed actions, and the step's results."""
+        self.observations[t] = observations
+        self.normalized[t] = normalized
+        self.actions[t] = actions
+        self.env_actions[t] = env_actions
+        self.rewards[t] = step.rewards
+        self.costs[t] = step.costs
+        self.terminated[t] = step.terminated
+        self.truncated[t] = step.truncated
+
+    def rollout(self, episodes: _EpisodeTotals, env_seconds: float, policy_seconds: float) -> Rollout:
+        episode_returns, episode_costs, episode_lengths = episodes.finished()
+        return Rollout(
+            observations=self.observations,
+            normalized_observations=self.normalized,
+            actions=self.actions,
+            env_actions=self.env_actions,
+            rewards=self.rewards,
+            costs=self.costs,
+            terminated=self.terminated,
+            truncated=self.truncated,
+            final_normalized_observations=self.final_normalized,
+            episode_returns=episode_returns,
+            episode_costs=episode_costs,
+            episode_lengths=episode_lengths,
+            env_seconds=env_seconds,
+            policy_seconds=policy_seconds,
+        )
+
+
+class _EpisodeTotals:
+    """Running return, cost and length of each sub-environment's episode, and those of the finished ones."""
+
+    def __init__(self, num_envs: int) -> None:
+        self.episode_return = np.zeros(num_envs)
+        self.episode_cost = np.zeros(num_envs)
+        self.episode_length = np.zeros(num_envs, dtype=np.int64)
+        self.finished_returns: list[np.ndarray] = []
+        self.finished_costs: list[np.ndarray] = []
+        self.finished_lengths: list[np.ndarray] = []
+
+    def add(self, rewards: np.ndarray, costs: np.ndarray, done: np.ndarray) -> None:
+        """Add a step's ``[N]`` rewards and costs; close and reset the episodes that are ``done``."""
+        self.episode_return += rewards
+        self.episode_cost += costs
+        self.episode_length += 1
+        if done.any():
+            self.finished_returns.append(self.episode_return[done].copy())
+            self.finished_costs.append(self.episode_cost[done].copy())
+            self.finished_lengths.append(self.episode_length[done].copy())
+            self.episode_return[done] = 0.0
+            self.episode_cost[done] = 0.0
+            self.episode_length[done] = 0
+
+    def finished(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``[E]`` returns, costs and lengths of the episodes that ended, in the order they ended."""
+
+        def concatenate(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype=dtype)
+
+        return (
+            concatenate(self.finished_returns, np.float64),
+            concatenate(self.finished_costs, np.float64),
+            concatenate(self.finished_lengths, np.int64),
+        )
