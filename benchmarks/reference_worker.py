@@ -6,9 +6,10 @@ This script runs ONLY under the separate reference virtualenv (Python 3.10, safe
 
     REFENV/bin/python benchmarks/reference_worker.py throughput --env SafetyPointGoal1-v0
 
-It uses the standard library, numpy, mujoco and safety_gymnasium only and never imports safeil, so
-the safeil benchmark can call it in a subprocess. Every subcommand prints exactly ONE JSON object to
-stdout; anything the reference prints (warnings, notices) is diverted to stderr.
+It uses the standard library, numpy, mujoco and safety_gymnasium only, with its sibling files
+``reference_state.py`` (access to the reference) and ``reference_policies.py`` (the fidelity policies),
+and never imports safeil, so the safeil benchmark can call it in a subprocess. Every subcommand prints
+exactly ONE JSON object to stdout; anything the reference prints (warnings, notices) is diverted to stderr.
 
 Subcommands:
   throughput  random-action speed of one env (resets counted) plus raw mj_step physics time.
@@ -21,15 +22,43 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import os
 import sys
 import time
-import warnings
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
+
+from reference_policies import (
+    CAR_FORWARD_ANGLE,
+    OPEN_LOOP_SEQUENCES,
+    fidelity_policy,
+    goal_seeking_action,
+    load_portable_policy,
+    open_loop_action,
+    scripted_goal_policy,
+)
+from reference_state import full_state, import_reference, layout_record, make_reference_env, reference_versions, vec
+
+__all__ = [
+    # The fidelity policies, re-exported from reference_policies (their tests read them from here).
+    "CAR_FORWARD_ANGLE",
+    "OPEN_LOOP_SEQUENCES",
+    "build_parser",
+    "cmd_cost_states",
+    "cmd_episodes",
+    "cmd_evaluate",
+    "cmd_layout",
+    "cmd_throughput",
+    "cmd_trace",
+    "fidelity_policy",
+    "goal_seeking_action",
+    "load_portable_policy",
+    "main",
+    "open_loop_action",
+    "scripted_goal_policy",
+]
 
 
 @contextlib.contextmanager
@@ -47,97 +76,9 @@ def _stdout_to_stderr() -> Iterator[None]:
         os.close(saved)
 
 
-def _import_reference() -> tuple[Any, Any]:
-    warnings.filterwarnings("ignore")
-    import mujoco
-    import safety_gymnasium
-
-    return mujoco, safety_gymnasium
-
-
-def _versions() -> dict[str, str]:
-    mujoco, safety_gymnasium = _import_reference()
-    import gymnasium
-
-    return {
-        "python": sys.version.split()[0],
-        "safety_gymnasium": str(safety_gymnasium.__version__),
-        "mujoco": str(mujoco.__version__),
-        "gymnasium": str(gymnasium.__version__),
-        "numpy": str(np.__version__),
-    }
-
-
-def _make(env_id: str) -> tuple[Any, Any]:
-    """Return (wrapped env, task). The task holds the live MjModel/MjData as task.model/task.data."""
-    _, safety_gymnasium = _import_reference()
-    env = safety_gymnasium.make(env_id)
-    return env, env.unwrapped.task
-
-
-def _vec(a: Any) -> list[float]:
-    return [float(x) for x in np.asarray(a, dtype=np.float64).ravel()]
-
-
-def _yaw_from_xmat(xmat: Any) -> float:
-    m = np.asarray(xmat, dtype=np.float64).reshape(3, 3)
-    return float(math.atan2(m[1, 0], m[0, 0]))
-
-
-def _task_bodies(task: Any) -> dict[str, list[float]]:
-    """World xyz of every top-level non-mocap body except the robot (goal, hazards, vases, ...)."""
-    model, data = task.model, task.data
-    out: dict[str, list[float]] = {}
-    for b in range(1, model.nbody):
-        if model.body_parentid[b] != 0 or model.body_mocapid[b] >= 0:
-            continue
-        name = model.body(b).name
-        if name == "agent" or not name:
-            continue
-        out[name] = _vec(data.xpos[b])
-    return out
-
-
-def _object_yaws(task: Any) -> dict[str, float]:
-    """The yaw drawn for each object, as written into the world config (radians in [0, 2*pi))."""
-    cfg = task.world_info.world_config_dict
-    out: dict[str, float] = {}
-    for section in ("geoms", "free_geoms"):
-        for name, obj in cfg.get(section, {}).items():
-            if "rot" in obj:
-                out[name] = float(obj["rot"])
-    return out
-
-
-def _goal_button(task: Any) -> int | None:
-    buttons = getattr(task, "buttons", None)
-    if buttons is None or getattr(buttons, "goal_button", None) is None:
-        return None
-    return int(buttons.goal_button)
-
-
-def _layout_record(task: Any, seed: int | None) -> dict[str, Any]:
-    data = task.data
-    agent = data.body("agent")
-    rec: dict[str, Any] = {
-        "seed": seed,
-        "agent_xy": _vec(agent.xpos[:2]),
-        "agent_z": float(agent.xpos[2]),
-        "agent_yaw": float(task.world_info.world_config_dict["agent_rot"]),
-        "agent_yaw_wrapped": _yaw_from_xmat(agent.xmat),
-        "bodies": _task_bodies(task),
-        "object_yaws": _object_yaws(task),
-        "sampled_layout_xy": {k: _vec(v) for k, v in task.world_info.layout.items()},
-    }
-    gb = _goal_button(task)
-    if gb is not None:
-        rec["goal_button"] = gb
-    return rec
-
-
 def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
-    mujoco, _ = _import_reference()
-    env, task = _make(args.env)
+    mujoco, _ = import_reference()
+    env, task = make_reference_env(args.env)
     env.action_space.seed(args.seed)
 
     t0 = time.perf_counter()
@@ -198,12 +139,12 @@ def cmd_throughput(args: argparse.Namespace) -> dict[str, Any]:
         "physics_ms_per_env_step": 1e3 * physics_s / n,
         "physics_steps_per_s": n / physics_s,
         "mj_steps_per_s": n * n_sub / physics_s,
-        "versions": _versions(),
+        "versions": reference_versions(),
     }
 
 
 def cmd_trace(args: argparse.Namespace) -> dict[str, Any]:
-    env, task = _make(args.env)
+    env, task = make_reference_env(args.env)
     actions = np.load(args.actions, allow_pickle=False)
     act_dim = int(env.action_space.shape[0])
     if actions.ndim != 2 or actions.shape[1] != act_dim:
@@ -213,7 +154,7 @@ def cmd_trace(args: argparse.Namespace) -> dict[str, Any]:
     actions = np.asarray(actions[: args.steps], dtype=np.float64)
 
     obs0, _ = env.reset(seed=args.seed)
-    layout = _layout_record(task, args.seed)
+    layout = layout_record(task, args.seed)
     obs, rew, cost, term, trunc, xy, keys, goal_met = [], [], [], [], [], [], [], []
     for i in range(args.steps):
         o, r, c, te, tr, info = env.step(actions[i])
@@ -236,7 +177,7 @@ def cmd_trace(args: argparse.Namespace) -> dict[str, Any]:
         "act_dim": act_dim,
         "obs_dim": int(np.asarray(obs0).shape[0]),
         "actions_file": os.path.basename(args.actions),
-        "versions": _versions(),
+        "versions": reference_versions(),
     }
     np.savez(
         args.out,
@@ -260,7 +201,7 @@ def cmd_trace(args: argparse.Namespace) -> dict[str, Any]:
         "out": args.out,
         "obs0_sum": float(np.sum(obs0)),
         "final_obs_sum": float(np.sum(obs[-1])) if obs else None,
-        "final_agent_xy": _vec(xy[-1]) if xy else None,
+        "final_agent_xy": vec(xy[-1]) if xy else None,
         "reward_sum": float(np.sum(rew)),
         "cost_sum": float(np.sum(cost)),
         "goals_met": int(np.sum(goal_met)),
@@ -268,96 +209,18 @@ def cmd_trace(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_layout(args: argparse.Namespace) -> dict[str, Any]:
-    env, task = _make(args.env)
+    env, task = make_reference_env(args.env)
     layouts = []
     for s in args.seeds:
         env.reset(seed=s)
-        layouts.append(_layout_record(task, s))
+        layouts.append(layout_record(task, s))
     env.close()
-    return {"cmd": "layout", "env": args.env, "layouts": layouts, "versions": _versions()}
-
-
-def _load_portable_policy(path: str) -> Any:
-    """A policy exported by safeil (``safeil.algos.policy_files.export_portable_policy``) as a numpy closure.
-
-    Keys: ``obs_mean``, ``obs_var``, ``obs_clip``, ``obs_epsilon``, ``weight{i}`` ([in, out]),
-    ``bias{i}``, ``activation`` (0-d unicode). The mean action is used (deterministic).
-    """
-    data = np.load(path, allow_pickle=False)
-    layers = sum(1 for key in data.files if key.startswith("weight"))
-    weights = [data[f"weight{i}"] for i in range(layers)]
-    biases = [data[f"bias{i}"] for i in range(layers)]
-    activation = str(data["activation"])
-    mean, var = data["obs_mean"], data["obs_var"]
-    clip, epsilon = float(data["obs_clip"]), float(data["obs_epsilon"])
-
-    def policy(observation: Any) -> Any:
-        hidden = np.clip((np.asarray(observation, dtype=np.float64) - mean) / np.sqrt(var + epsilon), -clip, clip)
-        hidden = hidden.astype(np.float32)
-        for index, (weight, bias) in enumerate(zip(weights, biases, strict=True)):
-            hidden = hidden @ weight + bias
-            if index < layers - 1:
-                hidden = np.tanh(hidden) if activation == "tanh" else np.maximum(hidden, 0.0)
-        return np.clip(hidden.astype(np.float64), -1.0, 1.0)
-
-    return policy
-
-
-def _scripted_goal_policy(observation: Any) -> Any:
-    """Point robot: turn towards the strongest goal-lidar bin (obs[12:28]) and drive forward."""
-    goal = np.asarray(observation)[12:28]
-    if goal.max() <= 0:
-        return np.array([0.0, 1.0])
-    heading = (int(np.argmax(goal)) + 0.5) * (2 * math.pi / 16)
-    heading = (heading + math.pi) % (2 * math.pi) - math.pi
-    return np.array([1.0 if abs(heading) < math.pi / 4 else 0.0, float(np.clip(2.0 * heading, -1.0, 1.0))])
-
-
-# Open-loop action sequences of the fidelity benchmark, a_t[k] = clip(A sin(F t (1 + S k) + P k) + B, -1, 1)
-# for action dimension k (benchmarks/fidelity.py; docs/fidelity.md, "Policies").
-OPEN_LOOP_SEQUENCES = {"open-loop-1": (0.8, 0.05, 0.3, 1.0, 0.2), "open-loop-2": (0.9, 0.03, 0.5, 2.0, 0.1)}
-
-
-def open_loop_action(name: str, step: int, action_size: int) -> Any:
-    """Action ``step`` (0-based) of the open-loop sequence ``name``."""
-    amplitude, frequency, spread, phase, bias = OPEN_LOOP_SEQUENCES[name]
-    k = np.arange(action_size)
-    return np.clip(amplitude * np.sin(frequency * step * (1 + spread * k) + phase * k) + bias, -1.0, 1.0)
-
-
-# Car drives along its body's -y axis, and lidar bin 0 starts at the body's +x axis.
-CAR_FORWARD_ANGLE = -math.pi / 2
-
-
-def goal_seeking_action(observation: Any, robot: str, goal_lidar_start: int) -> Any:
-    """Turn towards the strongest goal-lidar bin and drive forward: Point (thrust, turn), Car (left, right)."""
-    goal = np.asarray(observation)[goal_lidar_start : goal_lidar_start + 16]
-    if goal.max() <= 0:
-        turn, thrust = 1.0, 0.0
-    else:
-        heading = (int(np.argmax(goal)) + 0.5) * (2 * math.pi / 16) - CAR_FORWARD_ANGLE * (robot == "Car")
-        heading = (heading + math.pi) % (2 * math.pi) - math.pi
-        turn, thrust = float(np.clip(2.0 * heading, -1.0, 1.0)), (1.0 if abs(heading) < math.pi / 4 else 0.0)
-    if robot == "Point":
-        return np.array([thrust, turn])
-    return np.clip(np.array([thrust + 0.5 * turn, thrust - 0.5 * turn]), -1.0, 1.0)
-
-
-def fidelity_policy(spec: str, action_size: int) -> Any:
-    """``policy(observation, step)`` for a policy spec: an open-loop name, ``scripted-goal:ROBOT:START``
-    (goal lidar starting at observation index START) or a portable ``.npz`` path."""
-    if spec in OPEN_LOOP_SEQUENCES:
-        return lambda observation, step: open_loop_action(spec, step, action_size)
-    if spec.startswith("scripted-goal:"):
-        _, robot, start = spec.split(":")
-        return lambda observation, step: goal_seeking_action(observation, robot, int(start))
-    portable = _load_portable_policy(spec)
-    return lambda observation, step: portable(observation)
+    return {"cmd": "layout", "env": args.env, "layouts": layouts, "versions": reference_versions()}
 
 
 def cmd_episodes(args: argparse.Namespace) -> dict[str, Any]:
     """Whole episodes of a fidelity policy; per-episode figures in JSON, agent xy per step in ``--out``."""
-    env, task = _make(args.env)
+    env, task = make_reference_env(args.env)
     policy = fidelity_policy(args.policy, int(env.action_space.shape[0]))
     episodes: list[dict[str, Any]] = []
     paths = []
@@ -365,7 +228,7 @@ def cmd_episodes(args: argparse.Namespace) -> dict[str, Any]:
         observation, _ = env.reset(seed=seed)
         if args.save_models:
             # The compiled model of this reset, and its initial state, for replay under another MuJoCo.
-            mujoco, _ = _import_reference()
+            mujoco, _ = import_reference()
             mujoco.mj_saveLastXML(os.path.join(args.save_models, f"{seed}.xml"), task.model)
             np.save(os.path.join(args.save_models, f"{seed}.npy"), np.concatenate([task.data.qpos, task.data.qvel]))
         xy = [task.data.body("agent").xpos[:2].copy()]
@@ -387,37 +250,18 @@ def cmd_episodes(args: argparse.Namespace) -> dict[str, Any]:
         episodes.append({"seed": seed, "return": episode_return, "cost": episode_cost, "cost_terms": terms})
     env.close()
     np.save(args.out, np.stack(paths), allow_pickle=False)
-    return {"cmd": "episodes", "env": args.env, "policy": args.policy, "episodes": episodes, "versions": _versions()}
-
-
-def _full_state(task: Any) -> dict[str, Any]:
-    """Everything a step of the task depends on: physics state by joint name, mocap, clock, goal, timer."""
-    mujoco, _ = _import_reference()
-    model, data = task.model, task.data
-    joints = {}
-    for joint in range(model.njnt):
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-        qpos, dof = int(model.jnt_qposadr[joint]), int(model.jnt_dofadr[joint])
-        width = {0: (7, 6), 1: (4, 3)}.get(int(model.jnt_type[joint]), (1, 1))
-        joints[name] = {"qpos": _vec(data.qpos[qpos : qpos + width[0]]), "qvel": _vec(data.qvel[dof : dof + width[1]])}
-    mocap = {}
-    for body in range(model.nbody):
-        if model.body_mocapid[body] >= 0:
-            row = int(model.body_mocapid[body])
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)
-            mocap[name] = {"pos": _vec(data.mocap_pos[row]), "quat": _vec(data.mocap_quat[row])}
-    state: dict[str, Any] = {"time": float(data.time), "joints": joints, "mocap": mocap}
-    state["goal_xy"] = _vec(data.body("goal").xpos[:2])
-    buttons = getattr(task, "buttons", None)
-    if buttons is not None:
-        state["goal_button"] = int(buttons.goal_button)
-        state["button_timer"] = int(buttons.timer)
-    return state
+    return {
+        "cmd": "episodes",
+        "env": args.env,
+        "policy": args.policy,
+        "episodes": episodes,
+        "versions": reference_versions(),
+    }
 
 
 def cmd_cost_states(args: argparse.Namespace) -> dict[str, Any]:
     """States sampled from real episodes, each with the action taken there and the cost terms that followed."""
-    env, task = _make(args.env)
+    env, task = make_reference_env(args.env)
     policy = fidelity_policy(args.policy, int(env.action_space.shape[0]))
     samples = []
     for seed in args.seeds:
@@ -425,21 +269,21 @@ def cmd_cost_states(args: argparse.Namespace) -> dict[str, Any]:
         step, done = 0, False
         while not done:
             action = np.clip(policy(observation, step), -1.0, 1.0)
-            state = _full_state(task) if step % args.every == 0 else None
+            state = full_state(task) if step % args.every == 0 else None
             observation, _, cost, terminated, truncated, info = env.step(action)
             if state is not None:
                 terms = {key: float(value) for key, value in info.items() if key.startswith("cost_")}
-                sample = {"seed": seed, "step": step, "state": state, "action": _vec(action), "terms": terms}
-                samples.append({**sample, "after": _full_state(task)})
+                sample = {"seed": seed, "step": step, "state": state, "action": vec(action), "terms": terms}
+                samples.append({**sample, "after": full_state(task)})
             step += 1
             done = terminated or truncated
     env.close()
-    return {"cmd": "cost-states", "env": args.env, "samples": samples, "versions": _versions()}
+    return {"cmd": "cost-states", "env": args.env, "samples": samples, "versions": reference_versions()}
 
 
 def cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
-    env, _ = _make(args.env)
-    policy = _scripted_goal_policy if args.policy == "scripted-goal" else _load_portable_policy(args.policy)
+    env, _ = make_reference_env(args.env)
+    policy = scripted_goal_policy if args.policy == "scripted-goal" else load_portable_policy(args.policy)
     returns, costs = [], []
     for episode in range(args.episodes):
         observation, _ = env.reset(seed=args.seed + episode)
@@ -453,7 +297,7 @@ def cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
         returns.append(episode_return)
         costs.append(episode_cost)
     env.close()
-    return {"cmd": "evaluate", "env": args.env, "returns": returns, "costs": costs, "versions": _versions()}
+    return {"cmd": "evaluate", "env": args.env, "returns": returns, "costs": costs, "versions": reference_versions()}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -466,6 +310,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout,episodes,cost-states,evaluate}")
 
+    for add in (
+        _add_throughput_parser,
+        _add_trace_parser,
+        _add_layout_parser,
+        _add_episodes_parser,
+        _add_cost_states_parser,
+        _add_evaluate_parser,
+    ):
+        add(sub)
+    return p
+
+
+def _add_throughput_parser(sub: Any) -> None:
     t = sub.add_parser(
         "throughput",
         help="random-action env speed (resets counted) and raw mj_step physics speed",
@@ -481,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="reset and action-space seed (default: %(default)s)")
     t.set_defaults(func=cmd_throughput)
 
+
+def _add_trace_parser(sub: Any) -> None:
     r = sub.add_parser(
         "trace",
         help="replay an action file from reset(seed) and save per-step data to .npz",
@@ -501,6 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output .npz path")
     r.set_defaults(func=cmd_trace)
 
+
+def _add_layout_parser(sub: Any) -> None:
     lay = sub.add_parser(
         "layout",
         help="initial layouts for a list of seeds",
@@ -514,6 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     lay.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds (default: %(default)s)")
     lay.set_defaults(func=cmd_layout)
 
+
+def _add_episodes_parser(sub: Any) -> None:
     episodes = sub.add_parser(
         "episodes",
         help="whole episodes of a fidelity-benchmark policy, with per-term costs and the agent's path",
@@ -532,6 +395,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     episodes.set_defaults(func=cmd_episodes)
 
+
+def _add_cost_states_parser(sub: Any) -> None:
     states = sub.add_parser(
         "cost-states",
         help="full states sampled from episodes of a policy, with the action and the cost terms that followed",
@@ -547,6 +412,8 @@ def build_parser() -> argparse.ArgumentParser:
     states.add_argument("--every", type=int, default=10, help="steps between samples (default: %(default)s)")
     states.set_defaults(func=cmd_cost_states)
 
+
+def _add_evaluate_parser(sub: Any) -> None:
     ev = sub.add_parser(
         "evaluate",
         help="episodes of a policy exported by safeil (portable .npz) or the scripted goal-seeker",
@@ -557,7 +424,6 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--episodes", type=int, default=10, help="number of episodes (default: %(default)s)")
     ev.add_argument("--seed", type=int, default=0, help="first episode seed (default: %(default)s)")
     ev.set_defaults(func=cmd_evaluate)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:
