@@ -13,6 +13,7 @@ from safeil.algos.config import config_to_dict
 from safeil.algos.imitation import (
     IMITATION_ALGORITHMS,
     build_reward_source,
+    imitated_data,
     imitation_config_from_dict,
     imitation_config_to_dict,
     make_imitation_config,
@@ -102,12 +103,12 @@ def test_two_iwil_imitates_only_trajectories_within_the_limit(tmp_path: Path) ->
         dataset.env_id, dataset.observation_space, dataset.action_space, (*safe, *dataset.trajectories)
     )
     config = make_imitation_config("2iwil", tmp_path / "unused.h5", env_id="toy", cost_limit=1.0)
-    reward_source, used = build_reward_source(config, mixture)
+    used = imitated_data(config, mixture)
     assert used.num_trajectories == 2 and used.experts() == ["safe", "safe"]
+    reward_source = build_reward_source(config, *used.state_action_pairs())
     assert len(reward_source.expert_observations) == sum(t.length for t in safe)
     gail = make_imitation_config("gail", tmp_path / "unused.h5", env_id="toy", cost_limit=1.0)
-    _, all_used = build_reward_source(gail, mixture)
-    assert all_used.num_trajectories == 6
+    assert imitated_data(gail, mixture).num_trajectories == 6
 
 
 def test_dataset_of_the_wrong_dimension_is_rejected(tmp_path: Path) -> None:
@@ -142,6 +143,10 @@ def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: 
     path = write_dataset(toy_dataset(20), tmp_path / "toy.h5")
     results = {}
     for algorithm in ("gail", "lgail"):
+        # The paper's gradient multiplier climbs by about its learning rate per epoch: after 60 epochs it is
+        # still rising, and whether the final policy is then under d0 depends on the processor's rounding
+        # (cost 4.3 on an AVX-512 machine); after 120 it is under d0 (2.2 there).
+        epochs = 120 if algorithm + recipe == "lgail-paper" else 60
         config = make_imitation_config(
             algorithm + recipe,
             path,
@@ -150,7 +155,7 @@ def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: 
             cost_limit=2.0,
             num_envs=8,
             steps_per_epoch=4000,
-            total_steps=240_000,
+            total_steps=epochs * 4000,
             hidden_sizes=(64, 64),
             seed=0,
         )

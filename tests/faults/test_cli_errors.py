@@ -28,13 +28,21 @@ def one_line_error(capsys) -> str:
         (["--hidden-sizes", "100000,100000", "--steps", "800", "--steps-per-epoch", "400"], "GiB (networks and"),
         (["--steps", "2000", "--steps-per-epoch", "10000"], "must be a whole number of epochs of 10000 steps"),
         (["--steps", "1e40", "--steps-per-epoch", "400"], "total_steps must be at most 1e+12"),
-        (["--seed", "4294967296", "--steps", "800", "--steps-per-epoch", "400"], "seed must be an integer in [0, 4294"),
     ],
 )  # fmt: skip
 def test_bad_sizes_are_refused_before_allocation(tmp_path, capsys, options, message):
     assert main([*TOY, "--out", str(tmp_path / "run"), *options]) == 2
     assert message in one_line_error(capsys)
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_a_seed_beyond_32_bits_is_refused_by_the_parser(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        main([*TOY, "--out", str(tmp_path / "run"), "--seed", "4294967296"])
+    assert stopped.value.code == 2
+    last_line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last_line.endswith("argument --seed: must be an integer in [0, 4294967295], got 4294967296")
+    assert not (tmp_path / "run").exists()
 
 
 def test_out_naming_a_regular_file_is_one_line(tmp_path, capsys):

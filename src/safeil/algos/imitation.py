@@ -184,20 +184,18 @@ def imitation_config_from_dict(data: dict[str, Any]) -> ImitationConfig:
     return ImitationConfig(**data)
 
 
-def build_reward_source(config: ImitationConfig, dataset: Any) -> tuple[DiscriminatorReward, Any]:
-    """The discriminator reward on ``dataset`` (2IWIL: on its trajectories with episode cost <= d0).
-
-    Returns:
-        ``(reward_source, dataset_used)``.
-    """
+def imitated_data(config: ImitationConfig, dataset: Any) -> Any:
+    """The trajectories the run imitates: all of ``dataset``'s, or for 2IWIL those with episode cost <= d0."""
     from safeil.data.dataset import filter_by_episode_cost
 
-    used = filter_by_episode_cost(dataset, config.cost_limit) if config.filter_by_episode_cost else dataset
-    observations, actions = used.state_action_pairs()
-    reward_source = DiscriminatorReward(
+    return filter_by_episode_cost(dataset, config.cost_limit) if config.filter_by_episode_cost else dataset
+
+
+def build_reward_source(config: ImitationConfig, observations: np.ndarray, actions: np.ndarray) -> DiscriminatorReward:
+    """The discriminator reward on the expert pairs ``observations [M, D]``, ``actions [M, A]``."""
+    return DiscriminatorReward(
         observations, actions, config.discriminator, penalty=config.penalty, seed=config.generator.seed
     )
-    return reward_source, used
 
 
 def write_imitation_config(config: ImitationConfig, run_directory: Path) -> None:
@@ -266,26 +264,31 @@ def check_dataset_fits(config: ImitationConfig, dataset: Any, env: Any) -> None:
 
 
 def behavior_cloning_start(
-    config: ImitationConfig, env: Any, dataset: Any, run_directory: Path, announce: Callable[[str], None]
+    config: ImitationConfig,
+    env: Any,
+    observations: np.ndarray,
+    actions: np.ndarray,
+    run_directory: Path,
+    announce: Callable[[str], None],
 ) -> Callable[[Learner], None] | None:
-    """The trainer's ``initialize`` for a behaviour-cloned start on ``dataset``'s pairs (None for a random
-    start): clone and evaluate the clone into ``behavior_cloning.json``, announcing the phases."""
+    """The trainer's ``initialize`` for a behaviour-cloned start on the expert pairs (None for a random
+    start): clone and evaluate the clone into ``behavior_cloning.json``, announcing the phases. It lets go
+    of the pairs once cloned; the discriminator keeps its own normalised copy."""
     if config.behavior_cloning is None:
         return None
-    observations, actions = dataset.state_action_pairs()
+    pairs = [observations, actions]
 
     def initialize(learner: Learner) -> None:
         announce("cloning")
-        write_json_atomic(
-            run_directory / BEHAVIOR_CLONING_FILE,
-            initialize_by_behavior_cloning(learner, env, observations, actions, config),
-        )
+        record = initialize_by_behavior_cloning(learner, env, pairs[0], pairs[1], config)
+        pairs.clear()
+        write_json_atomic(run_directory / BEHAVIOR_CLONING_FILE, record)
         announce("training")
 
     return initialize
 
 
-def training_record(config: ImitationConfig, dataset: Any, learner: Learner) -> dict[str, Any]:
+def training_record(config: ImitationConfig, expert_trajectories: int, learner: Learner) -> dict[str, Any]:
     """What the run did: its setting, the expert trajectories used, the training Cost Rate, whether it finished."""
     generator = config.generator
     return {
@@ -293,7 +296,7 @@ def training_record(config: ImitationConfig, dataset: Any, learner: Learner) -> 
         "env_id": generator.env_id,
         "cost_limit": config.cost_limit,
         "seed": generator.seed,
-        "expert_trajectories": dataset.num_trajectories,
+        "expert_trajectories": expert_trajectories,
         "total_env_steps": learner.total_env_steps,
         "cost_rate": learner.cumulative_cost / max(learner.total_env_steps, 1),
         "finished": learner.epoch >= generator.num_epochs,
@@ -372,10 +375,15 @@ def train_imitation(
         dataset = read_dataset(resolve_dataset(config.data_path))
         env = env if env is not None else make_env(generator.env_id, generator.num_envs)
         check_dataset_fits(config, dataset, env)
-        reward_source, used = build_reward_source(config, dataset)
+        used = imitated_data(config, dataset)
+        observations, actions = used.state_action_pairs()
+        expert_trajectories = used.num_trajectories
+        del dataset, used  # from here the run holds the expert pairs once (docs/performance.md, "Memory")
+        reward_source = build_reward_source(config, observations, actions)
         config_record = imitation_config_to_dict(config)
         start_or_resume(run_directory, IMITATION_CONFIG_FILE, config_record, _read_imitation_record, resume)
-        initialize = behavior_cloning_start(config, env, used, run_directory, announce)
+        initialize = behavior_cloning_start(config, env, observations, actions, run_directory, announce)
+        del observations, actions
         if initialize is None or resume:  # a fresh run that clones first says so in initialize
             announce("training")
         learner = train(
@@ -389,7 +397,7 @@ def train_imitation(
             tensorboard=tensorboard,
             initialize=initialize,
         )
-        record = training_record(config, used, learner)
+        record = training_record(config, expert_trajectories, learner)
         if record["finished"]:
             deliver_and_evaluate(record, config, run_directory, env, announce)
         env.close()

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from safeil.rl.discriminator import Discriminator, DiscriminatorConfig, discriminator_loss, imitation_reward
+from safeil.rl.normalization import standardize
 from safeil.rl.rollout import Rollout
 
 OBSERVATION_CLIP = 10.0
@@ -66,8 +67,7 @@ class DiscriminatorReward:
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.learning_rate)
 
     def _normalize(self, observations: np.ndarray) -> np.ndarray:
-        scaled = (np.asarray(observations, dtype=np.float64) - self.observation_mean) / self.observation_std
-        return np.clip(scaled, -OBSERVATION_CLIP, OBSERVATION_CLIP).astype(np.float32)
+        return standardize(observations, self.observation_mean, self.observation_std, OBSERVATION_CLIP)
 
     def logits(self, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Discriminator logits ``[B]`` of raw observations ``[B, D]`` and actions ``[B, A]``."""

@@ -6,6 +6,22 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+STANDARDIZE_CHUNK_ROWS = 65_536
+"""Rows standardised at a time: the float64 intermediates of a 1.5-million-pair expert set stay a few MB."""
+
+
+def standardize(observations: np.ndarray, mean: np.ndarray, scale: np.ndarray, clip: float) -> np.ndarray:
+    """``clip((observations - mean) / scale, -clip, clip)`` as a new float32 array, computed in float64
+    one chunk of rows at a time: the same values as the whole-array expression, without its three
+    full-size float64 intermediates."""
+    source = np.asarray(observations, dtype=np.float64)
+    result = np.empty(source.shape, dtype=np.float32)
+    rows, flat_result = source.reshape(-1, source.shape[-1]), result.reshape(-1, source.shape[-1])
+    for start in range(0, len(rows), STANDARDIZE_CHUNK_ROWS):
+        chunk = slice(start, start + STANDARDIZE_CHUNK_ROWS)
+        flat_result[chunk] = np.clip((rows[chunk] - mean) / scale, -clip, clip)
+    return result
+
 
 class ObservationNormalizer:
     """Running mean and variance of observations (parallel Welford / Chan et al. merge).
@@ -43,8 +59,7 @@ class ObservationNormalizer:
 
     def normalize(self, observations: np.ndarray) -> np.ndarray:
         """Normalised float32 copy of ``observations [..., D]``."""
-        scaled = (np.asarray(observations, dtype=np.float64) - self.mean) / np.sqrt(self.var + self.epsilon)
-        return np.clip(scaled, -self.clip, self.clip).astype(np.float32)
+        return standardize(observations, self.mean, np.sqrt(self.var + self.epsilon), self.clip)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {
