@@ -145,7 +145,7 @@ def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: 
     for algorithm in ("gail", "lgail"):
         # The paper's gradient multiplier climbs by about its learning rate per epoch: after 60 epochs it is
         # still rising, and whether the final policy is then under d0 depends on the processor's rounding
-        # (cost 4.3 on an AVX-512 machine); after 120 it is under d0 (2.2 there).
+        # (cost 4.3 on one machine, under d0 on another); after 120 it is under d0 (2.2 on the first).
         epochs = 120 if algorithm + recipe == "lgail-paper" else 60
         config = make_imitation_config(
             algorithm + recipe,
