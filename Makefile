@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # torch is pinned; which build pip takes (CPU or CUDA) depends on its index (README, "Quick start").
 TORCH_PIN := torch==2.13.0
 
-.PHONY: install demo test tests lint typecheck unit clean
+.PHONY: install demo test tests lint typecheck unit clean paper-report
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -42,3 +42,13 @@ test: lint typecheck tests
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+
+# docs/paper/README.md: the paper's grids of benchmarks/campaigns/paper.toml beside the paper's tables, from the
+# committed records (the tuning grids and the records behind docs/results.md are left out).
+PAPER_GRIDS := experts experts-eval mixtures unsafe-only table1 table7 fig7 fig8 table1-eval table7-eval fig8-eval \
+	paper-setting paper-setting-gail fig4 fig9-PointButton1 fig9-CarGoal1 safe-single safe-mixed fig10-single \
+	fig10-mixed fig10-lgail-single fig10-lgail-mixed confidence confidence-d10 confidence-contrast confidence-eval \
+	confidence-d10-eval confidence-contrast-eval
+paper-report: $(STAMP)
+	rm -rf docs/paper
+	$(BIN)/safeil report benchmarks/campaigns/paper.toml --out docs/paper $(addprefix --only ,$(PAPER_GRIDS))
