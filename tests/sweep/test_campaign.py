@@ -297,3 +297,19 @@ def test_without_ray_the_sweep_says_what_to_install(tmp_path: Path, monkeypatch,
     assert error == [
         'safeil sweep: error: safeil sweep runs on Ray, which is not installed: pip install "safeil[sweep]"'
     ]
+
+
+def test_a_runs_record_policy_is_passed_relative_to_the_runs_root(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A dependent of a run whose checkpoints are gone (a fresh clone) reads the record's slim policy, by a
+    path relative to the runs root (the subprocess's working directory), never an absolute one."""
+    from safeil.sweep.jobs import product_path
+
+    monkeypatch.chdir(tmp_path)
+    roots = Roots(Path("runs/paper"), Path("benchmarks/results/paper"))
+    expert = campaign().job("experts/PointGoal1-v0/d25-s0")
+    record = roots.record(expert)
+    record.mkdir(parents=True)
+    (record / "policy.pt").write_bytes(b"slim policy")
+    path = product_path(expert, roots)
+    assert path == "../../benchmarks/results/paper/experts/PointGoal1-v0/d25-s0/policy.pt"
+    assert (tmp_path / "runs" / "paper" / path).resolve() == (record / "policy.pt").resolve()

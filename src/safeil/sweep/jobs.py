@@ -110,14 +110,15 @@ def job_state(job: Job, roots: Roots) -> str:
 
 def product_path(job: Job, roots: Roots) -> str:
     """The path a dependent passes on its command line: relative to the runs root when the product is
-    there, else (a run whose checkpoints are gone, as in a fresh clone) the record's slim policy."""
+    there, else (a run whose checkpoints are gone, as in a fresh clone) the record's slim policy, relative to
+    the runs root too."""
     if job.command.product == "dataset":
         return f"{job.directory}/{DATASET_FILE}"
     if job.command.product == "evaluation":
         return f"{job.directory}/{EVALUATION_FILE}"
     if has_checkpoint(job, roots) or not (roots.record(job) / POLICY_FILE).is_file():
         return job.directory
-    return str((roots.record(job) / POLICY_FILE).resolve())
+    return os.path.relpath(roots.record(job) / POLICY_FILE, roots.runs)
 
 
 def _option_words(key: str, value: Any) -> list[str]:
