@@ -20,6 +20,20 @@ from typing import Any
 NONE_FIELDS = ("confidence", "multiplier", "behavior_cloning")
 """The fields whose ``false`` in a file means none."""
 
+RUN_OPTION_FIELDS: dict[str, tuple[str, ...]] = {
+    "seed": ("seed",),
+    "steps": ("total_steps",),
+    "env": ("env_id",),
+    "cost_limit": ("cost_limit",),
+    "num_envs": ("num_envs",),
+    "steps_per_epoch": ("steps_per_epoch",),
+}
+"""The run options both training commands allow beside ``--config``, and the ``OnPolicyConfig`` field each
+sets (``safeil train`` sets them on its generator)."""
+
+OUTPUT_OPTIONS = frozenset({"out", "no_progress", "no_tensorboard"})
+"""Options that touch no config field."""
+
 
 def _with_nones(data: Mapping[str, Any]) -> dict[str, Any]:
     return {
@@ -72,7 +86,7 @@ def overlay(base: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, An
 
 
 def file_and_options(
-    path: Path, given: Mapping[str, Any], option_fields: Mapping[str, tuple[str, ...]], free: set[str]
+    path: Path, given: Mapping[str, Any], option_fields: Mapping[str, tuple[str, ...]]
 ) -> dict[str, Any]:
     """The file's fields with the given run options laid over them.
 
@@ -81,12 +95,11 @@ def file_and_options(
         given: the options given on the command line (``safeil.commands._resume.given_options``).
         option_fields: each run option allowed beside ``--config`` and the field path it sets, e.g.
             ``{"seed": ("generator", "seed")}``.
-        free: options that do not touch the config (``--out``, ``--no-progress``, ...).
 
     Raises:
         ValueError: naming the options that shape the algorithm and belong in the file.
     """
-    refused = sorted(set(given) - set(option_fields) - free - {"config"})
+    refused = sorted(set(given) - set(option_fields) - OUTPUT_OPTIONS - {"config"})
     if refused:
         names = ", ".join("--" + name.replace("_", "-") for name in refused)
         raise ValueError(f"--config {path} gives the algorithm's settings: set {names} in the file instead")

@@ -142,26 +142,14 @@ def _cost_limit(args: argparse.Namespace) -> float:
     return float(args.cost_limit) if args.cost_limit is not None else paper_cost_limit(args.env)
 
 
-# The run options that may be given beside --config, and the field of RUN/config.json each sets.
-_CONFIG_FILE_OPTIONS = {
-    "seed": ("seed",),
-    "steps": ("total_steps",),
-    "env": ("env_id",),
-    "cost_limit": ("cost_limit",),
-    "num_envs": ("num_envs",),
-    "steps_per_epoch": ("steps_per_epoch",),
-    "torch_threads": ("torch_threads",),
-}
-_OUTPUT_OPTIONS = {"out", "no_progress", "no_tensorboard"}
-
-
 def _config_from_file(args: argparse.Namespace) -> OnPolicyConfig:
     """The config of a new run from ``--config`` (``safeil.commands._config_file``): the file and the run
     options given beside it, laid over the algorithm it names."""
     from safeil.algos.config import config_from_dict, config_to_dict
-    from safeil.commands._config_file import file_and_options, overlay
+    from safeil.commands._config_file import RUN_OPTION_FIELDS, file_and_options, overlay
 
-    changes = file_and_options(args.config, given_options(args), _CONFIG_FILE_OPTIONS, _OUTPUT_OPTIONS)
+    option_fields = {**RUN_OPTION_FIELDS, "torch_threads": ("torch_threads",)}
+    changes = file_and_options(args.config, given_options(args), option_fields)
     env_id = changes.get("env_id", args.env)
     cost_limit = changes.get("cost_limit")
     algorithm = make_config(

@@ -249,7 +249,7 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     """The config of a new run: the recipe of ``--algo``, the preset, and the options that override them."""
     from safeil.algos.imitation import make_imitation_config
     from safeil.algos.imitation_recipes import RUN_LENGTHS, imitation_recipe
-    from safeil.data.shipped import default_dataset, shipped_reference
+    from safeil.data.shipped import shipped_reference
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
 
     preset = RUN_LENGTHS[args.preset]
@@ -262,7 +262,7 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     behavior_cloning: Any = "recipe"
     if args.bc_epochs is not None:
         behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
-    config = make_imitation_config(
+    return make_imitation_config(
         args.algo,
         data,
         evaluation_episodes=args.eval_episodes,
@@ -277,23 +277,6 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
         **multiplier,
         **confidence,
     )
-    if args.data is None:
-        default_dataset(args.env)  # built once the config is valid, on first use, rather than inside the run
-    return config
-
-
-# The run options that may be given beside --config, and the field of RUN/imitation.json each sets.
-_CONFIG_FILE_OPTIONS = {
-    "seed": ("generator", "seed"),
-    "steps": ("generator", "total_steps"),
-    "env": ("generator", "env_id"),
-    "cost_limit": ("generator", "cost_limit"),
-    "num_envs": ("generator", "num_envs"),
-    "steps_per_epoch": ("generator", "steps_per_epoch"),
-    "data": ("data_path",),
-    "eval_episodes": ("evaluation_episodes",),
-}
-_OUTPUT_OPTIONS = {"out", "no_progress", "no_tensorboard"}
 
 
 def _config_from_file(args: argparse.Namespace) -> Any:
@@ -301,10 +284,15 @@ def _config_from_file(args: argparse.Namespace) -> Any:
     options given beside it, laid over the recipe it names."""
     from safeil.algos.config import paper_cost_limit
     from safeil.algos.imitation import imitation_config_from_dict, imitation_config_to_dict, make_imitation_config
-    from safeil.commands._config_file import file_and_options, overlay
-    from safeil.data.shipped import SHIPPED_PREFIX, default_dataset, shipped_reference
+    from safeil.commands._config_file import RUN_OPTION_FIELDS, file_and_options, overlay
+    from safeil.data.shipped import shipped_reference
 
-    changes = file_and_options(args.config, given_options(args), _CONFIG_FILE_OPTIONS, _OUTPUT_OPTIONS)
+    option_fields = {
+        **{option: ("generator", *field) for option, field in RUN_OPTION_FIELDS.items()},
+        "data": ("data_path",),
+        "eval_episodes": ("evaluation_episodes",),
+    }
+    changes = file_and_options(args.config, given_options(args), option_fields)
     generator = changes.get("generator", {})
     env_id = generator.get("env_id", args.env)
     cost_limit = generator.get("cost_limit")
@@ -315,10 +303,7 @@ def _config_from_file(args: argparse.Namespace) -> Any:
         cost_limit=paper_cost_limit(env_id) if cost_limit is None else cost_limit,
         cost_margin=generator.get("cost_margin", 0.0),
     )
-    config = imitation_config_from_dict(overlay(imitation_config_to_dict(recipe), changes))
-    if config.data_path.startswith(SHIPPED_PREFIX):
-        default_dataset(config.generator.env_id)
-    return config
+    return imitation_config_from_dict(overlay(imitation_config_to_dict(recipe), changes))
 
 
 def _print_record(record: dict[str, Any], cost_limit: float) -> None:
@@ -350,6 +335,7 @@ def run(args: argparse.Namespace) -> int:
     from safeil.algos.config import paper_cost_limit
     from safeil.algos.imitation import train_imitation
     from safeil.commands._progress import epoch_progress
+    from safeil.data.shipped import SHIPPED_PREFIX, default_dataset
 
     def cost_limit() -> float:
         return args.cost_limit if args.cost_limit is not None else paper_cost_limit(args.env)
@@ -362,9 +348,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         config = _config_from_file(args) if args.config is not None else _new_config(args, cost_limit())
         completed = 0
-        generator = config.generator
+        if config.data_path.startswith(SHIPPED_PREFIX):
+            default_dataset(config.generator.env_id)  # built once the config is valid, rather than inside the run
         out = args.out or default_run_directory(
-            config.recipe or config.algorithm, generator.env_id, config.cost_limit, generator.seed
+            config.recipe or config.algorithm, config.generator.env_id, config.cost_limit, config.generator.seed
         )
     generator = config.generator
     with epoch_progress(
