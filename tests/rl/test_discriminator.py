@@ -9,7 +9,13 @@ import pytest
 import torch
 
 from safeil.algos.imitation_reward import DiscriminatorReward
-from safeil.rl.discriminator import DiscriminatorConfig, discriminator_loss, imitation_reward
+from safeil.rl.discriminator import (
+    Discriminator,
+    DiscriminatorConfig,
+    discriminator_loss,
+    gradient_penalty,
+    imitation_reward,
+)
 
 
 def test_loss_at_chance_matches_hand_computation() -> None:
@@ -65,3 +71,64 @@ def test_rejects_bad_expert_arrays_and_penalty() -> None:
         DiscriminatorReward(np.zeros((3, 2)), np.zeros((3, 1)), config, penalty=-1.0)
     with pytest.raises(ValueError, match="learning_rate"):
         DiscriminatorConfig(learning_rate=0.0)
+
+
+def test_gradient_penalty_of_a_linear_discriminator_matches_hand_computation() -> None:
+    # logit = w . (s, a) + b has the input gradient w everywhere: penalty (||w|| - 1)^2 whatever the mix,
+    # and its gradient in w is 2 (||w|| - 1) w / ||w||. Here w = (3, 0, 4): ||w|| = 5, penalty 16.
+    network = Discriminator(2, 1, hidden_sizes=())
+    with torch.no_grad():
+        network.network[0].weight.copy_(torch.tensor([[3.0, 0.0, 4.0]]))
+        network.network[0].bias.fill_(0.7)
+    rng = np.random.default_rng(1)
+    expert = (torch.from_numpy(rng.normal(size=(6, 2))).float(), torch.from_numpy(rng.normal(size=(6, 1))).float())
+    policy = (torch.from_numpy(rng.normal(size=(6, 2))).float(), torch.from_numpy(rng.normal(size=(6, 1))).float())
+    penalty = gradient_penalty(network, expert, policy, torch.from_numpy(rng.random(6, dtype=np.float32)))
+    assert float(penalty.detach()) == pytest.approx(16.0, rel=1e-6)
+    penalty.backward()
+    torch.testing.assert_close(network.network[0].weight.grad, torch.tensor([[4.8, 0.0, 6.4]]))
+
+
+def test_gradient_penalty_interpolates_between_the_pairs() -> None:
+    # logit = x0^2 / 2 has the input gradient (x0, 0, 0): at u = 1 it is the expert's x0, at u = 0 the policy's.
+    class Square(torch.nn.Module):
+        def forward(self, observations: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+            return 0.5 * observations[:, 0] ** 2 + 0 * actions[:, 0]
+
+    expert = (torch.tensor([[3.0, 1.0]]), torch.tensor([[0.0]]))
+    policy = (torch.tensor([[-2.0, 5.0]]), torch.tensor([[1.0]]))
+    for mix, x0 in ((1.0, 3.0), (0.0, -2.0), (0.5, 0.5)):
+        penalty = gradient_penalty(Square(), expert, policy, torch.tensor([mix]))  # type: ignore[arg-type]
+        assert float(penalty) == pytest.approx((abs(x0) - 1) ** 2)
+
+
+def test_gradient_penalty_flattens_the_discriminator_and_is_off_by_default() -> None:
+    rng = np.random.default_rng(0)
+    observations = rng.normal(size=(2000, 3))
+    expert_actions = rng.normal(0.5, 0.1, size=(2000, 1))
+    policy_actions = rng.normal(-0.5, 0.1, size=(2000, 1))
+    slopes = {}
+    for weight in (0.0, 10.0):
+        config = DiscriminatorConfig(learning_rate=3e-3, minibatch_size=200, gradient_penalty=weight)
+        reward_source = DiscriminatorReward(observations, expert_actions, config, seed=0)
+        update_rng = np.random.default_rng(0)
+        for _ in range(20):
+            metrics = reward_source.update(observations, policy_actions, update_rng)
+        assert ("discriminator_gradient_penalty" in metrics) == bool(weight)
+        logits = reward_source.logits(np.zeros((2, 3)), np.array([[-0.5], [0.5]]))
+        slopes[weight] = float(logits[1] - logits[0])  # the logit's rise over one unit of action
+        # Off, the update draws nothing more from the generator than before the penalty existed.
+        if not weight:
+            assert update_rng.bit_generator.state == _generator_after_plain_updates(20, 2000, 200)
+    assert slopes[0.0] > 3.0 and 0 < slopes[10.0] < 2.0
+    with pytest.raises(ValueError, match="gradient_penalty"):
+        DiscriminatorConfig(gradient_penalty=-1.0)
+
+
+def _generator_after_plain_updates(updates: int, size: int, minibatch: int) -> dict:
+    rng = np.random.default_rng(0)
+    for _ in range(updates):
+        rng.permutation(size)
+        for _ in range(size // minibatch):
+            rng.integers(0, size, size=minibatch)
+    return rng.bit_generator.state

@@ -18,7 +18,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from safeil.rl.discriminator import Discriminator, DiscriminatorConfig, discriminator_loss, imitation_reward
+from safeil.rl.discriminator import (
+    Discriminator,
+    DiscriminatorConfig,
+    discriminator_loss,
+    gradient_penalty,
+    imitation_reward,
+)
 from safeil.rl.normalization import standardize
 from safeil.rl.rollout import Rollout
 
@@ -94,11 +100,16 @@ class DiscriminatorReward:
             for start in range(0, size - minibatch + 1, minibatch):
                 policy_index = torch.from_numpy(order[start : start + minibatch])
                 expert_index = torch.from_numpy(rng.integers(0, len(self.expert_observations), size=minibatch))
+                expert_pairs = (self.expert_observations[expert_index], self.expert_actions[expert_index])
+                policy_pairs = (policy_observations[policy_index], policy_actions[policy_index])
                 loss, metrics = discriminator_loss(
-                    self.network(self.expert_observations[expert_index], self.expert_actions[expert_index]),
-                    self.network(policy_observations[policy_index], policy_actions[policy_index]),
-                    self.config.entropy_coefficient,
+                    self.network(*expert_pairs), self.network(*policy_pairs), self.config.entropy_coefficient
                 )
+                if self.config.gradient_penalty:
+                    mix = torch.from_numpy(rng.random(minibatch, dtype=np.float32))
+                    penalty = gradient_penalty(self.network, expert_pairs, policy_pairs, mix)
+                    loss = loss + self.config.gradient_penalty * penalty
+                    metrics["gradient_penalty"] = float(penalty.detach())
                 self.optimizer.zero_grad()
                 loss.backward()
                 self.optimizer.step()

@@ -34,6 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     _add_task_arguments(parser)
     _add_constraint_arguments(parser)
+    _add_discriminator_arguments(parser)
     _add_schedule_arguments(parser)
     _add_output_arguments(parser)
     parser.set_defaults(handler=run)
@@ -119,6 +120,19 @@ def _add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_discriminator_arguments(parser: argparse.ArgumentParser) -> None:
+    """The discriminator's settings beyond the paper's Table 5."""
+    parser.add_argument(
+        "--gradient-penalty",
+        type=non_negative_float,
+        default=None,
+        metavar="WEIGHT",
+        help="weight of a gradient penalty on the discriminator (WGAN-GP's, as Discriminator-Actor-Critic adds "
+        "to GAIL; safeil.rl.discriminator), which keeps its reward informative away from the expert pairs; "
+        "default 0, the paper's setting",
+    )
+
+
 def _add_schedule_arguments(parser: argparse.ArgumentParser) -> None:
     """Run length and epochs, the start (behaviour cloning), the seed and the final evaluation."""
     from safeil.algos.evaluation import EVALUATION_EPISODES
@@ -195,6 +209,7 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "num_envs": generator.num_envs,
         "steps_per_epoch": generator.steps_per_epoch,
         "eval_episodes": config.evaluation_episodes,
+        "gradient_penalty": config.discriminator.gradient_penalty,
     }
     refuse_changed_options(given, recorded, out)
     steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
@@ -251,6 +266,7 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     from safeil.algos.imitation_recipes import RUN_LENGTHS, imitation_recipe
     from safeil.data.shipped import shipped_reference
     from safeil.rl.behavior_cloning import BehaviorCloningConfig
+    from safeil.rl.discriminator import DiscriminatorConfig
 
     preset = RUN_LENGTHS[args.preset]
     total_steps = args.steps if args.steps is not None else preset.total_steps
@@ -262,9 +278,13 @@ def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
     behavior_cloning: Any = "recipe"
     if args.bc_epochs is not None:
         behavior_cloning = BehaviorCloningConfig(epochs=args.bc_epochs) if args.bc_epochs else None
+    discriminator = None
+    if args.gradient_penalty is not None:
+        discriminator = DiscriminatorConfig(gradient_penalty=args.gradient_penalty)
     return make_imitation_config(
         args.algo,
         data,
+        discriminator=discriminator,
         evaluation_episodes=args.eval_episodes,
         behavior_cloning=behavior_cloning,
         env_id=args.env,

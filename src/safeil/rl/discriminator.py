@@ -11,6 +11,10 @@ Sign convention (used everywhere in safeil):
   ``Q_{r_alpha}`` is the discounted sum of this reward.
 - An entropy bonus on the Bernoulli output (coefficient 1e-3, Table 5 "Discriminator entropy")
   keeps the discriminator from saturating.
+- An optional gradient penalty (not in the paper; off by default) keeps the logit's slope near 1 on
+  pairs interpolated between expert and policy pairs: WGAN-GP's penalty (Gulrajani et al., 2017,
+  "Improved training of Wasserstein GANs"), which Discriminator-Actor-Critic (Kostrikov et al., 2019)
+  adds to GAIL's cross-entropy so that the reward stays informative away from the expert pairs.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ class DiscriminatorConfig:
     """Pairs per class in one Adam step (OpenAI Baselines' GAIL uses the rollout split in minibatches)."""
     epochs: int = 1
     """Passes over the rollout per training epoch (Table 5 "Discriminator network update times": 1)."""
+    gradient_penalty: float = 0.0
+    """Weight of :func:`gradient_penalty` in the loss (0: none, the paper's setting; DAC uses 10)."""
 
     def __post_init__(self) -> None:
         if not self.hidden_sizes or any(size < 1 for size in self.hidden_sizes):
@@ -49,6 +55,8 @@ class DiscriminatorConfig:
             raise ValueError(f"minibatch_size must be >= 1, got {self.minibatch_size!r}")
         if self.epochs < 1:
             raise ValueError(f"epochs must be >= 1, got {self.epochs!r}")
+        if not (self.gradient_penalty >= 0 and np.isfinite(self.gradient_penalty)):
+            raise ValueError(f"gradient_penalty must be finite and >= 0, got {self.gradient_penalty!r}")
 
 
 class Discriminator(nn.Module):
@@ -100,6 +108,32 @@ def discriminator_loss(
         "cross_entropy": float(cross_entropy.detach()),
     }
     return loss, metrics
+
+
+def gradient_penalty(
+    network: Discriminator,
+    expert_inputs: tuple[torch.Tensor, torch.Tensor],
+    policy_inputs: tuple[torch.Tensor, torch.Tensor],
+    mix: torch.Tensor,
+) -> torch.Tensor:
+    """WGAN-GP's penalty ``mean((||grad_x logit(x_hat)||_2 - 1)^2)`` on ``x_hat = u x_E + (1 - u) x_pi``.
+
+    Args:
+        network: the discriminator; the penalty is differentiable in its parameters.
+        expert_inputs: ``([B, D], [B, A])`` expert observations and actions.
+        policy_inputs: ``([B, D], [B, A])`` policy observations and actions, paired row by row.
+        mix: ``[B]`` interpolation weights ``u`` in [0, 1].
+
+    Returns:
+        The scalar penalty; the gradient is taken over the whole input ``(s, a)``.
+    """
+    weight = mix.unsqueeze(-1)
+    observations = (weight * expert_inputs[0] + (1 - weight) * policy_inputs[0]).requires_grad_(True)
+    actions = (weight * expert_inputs[1] + (1 - weight) * policy_inputs[1]).requires_grad_(True)
+    logits = network(observations, actions)
+    gradients = torch.autograd.grad(logits.sum(), (observations, actions), create_graph=True)
+    norms = torch.cat(gradients, dim=-1).norm(dim=-1)
+    return ((norms - 1) ** 2).mean()
 
 
 def imitation_reward(logits: torch.Tensor) -> torch.Tensor:
