@@ -197,3 +197,20 @@ def test_the_cost_limit_defaults_to_the_papers_for_the_task(
     error = capsys.readouterr().err.strip()
     assert error.startswith("safeil train: error: no default cost limit for 'toy' (the paper gives one for PointGoal1")
     assert error.endswith("pass --cost-limit") and len(error.splitlines()) == 1
+
+
+def test_gradient_penalty_reaches_the_discriminator_and_is_kept_on_resume(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "penalised"
+    assert main(train_arguments(data, out, "--gradient-penalty", "10", "--steps", "400")) == 0
+    assert json.loads((out / "imitation.json").read_text())["discriminator"]["gradient_penalty"] == 10.0
+    header = (out / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "reward_discriminator_gradient_penalty" in header
+    capsys.readouterr()
+    assert main(train_arguments(data, out, "--resume", "--gradient-penalty", "1")) == 2
+    assert "--gradient-penalty" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(train_arguments(data, tmp_path / "bad", "--gradient-penalty", "-1"))
+    assert "argument --gradient-penalty: must be finite and >= 0, got -1.0" in capsys.readouterr().err
