@@ -121,8 +121,9 @@ def test_dataset_of_the_wrong_dimension_is_rejected(tmp_path: Path) -> None:
 def test_resume_rejects_a_different_imitation_config_and_existing_runs_are_not_overwritten(tmp_path: Path) -> None:
     path = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
     config = make_imitation_config(
-        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=2
-    )
+        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=2,
+        confidence=None,  # the delivery's episodes add nothing to a config check
+    )  # fmt: skip
     train_imitation(config, tmp_path / "run", env=toy_env(4), tensorboard=False)
     recorded = (tmp_path / "run" / "imitation.json").read_text()
     with pytest.raises(ValueError, match="already holds a run"):
@@ -175,8 +176,9 @@ def test_final_evaluation_reports_the_stochastic_policy_and_its_mean_action(tmp_
 
     path = write_dataset(toy_dataset(2), tmp_path / "toy.h5")
     config = make_imitation_config(
-        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=8, seed=3
-    )
+        "lgail", path, env_id="toy", num_envs=4, steps_per_epoch=400, total_steps=400, evaluation_episodes=8, seed=3,
+        confidence=None,  # the final policy itself (tests/algos/test_delivery.py evaluates a delivered one)
+    )  # fmt: skip
     record = train_imitation(config, tmp_path / "run", env=toy_env(4), tensorboard=False)
     assert record["policy"] == "stochastic" and record["episodes"] == 8
     saved = json.loads((tmp_path / "run" / "evaluation.json").read_text())

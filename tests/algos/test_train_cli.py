@@ -89,7 +89,7 @@ def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureF
     assert main(train_arguments(data, tmp_path / "a", "--algo", "gail", "--multiplier", "pid")) == 2
     assert "--multiplier pid: only lgail has a Lagrange multiplier, not gail" in capsys.readouterr().err
     out = tmp_path / "gradient"
-    assert main(train_arguments(data, out, "--multiplier", "gradient", "--steps", "400")) == 0
+    assert main(train_arguments(data, out, "--multiplier", "gradient", "--steps", "400", "--no-confidence")) == 0
     assert json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]["kind"] == "gradient"
     with pytest.raises(SystemExit):
         main(train_arguments(data, tmp_path / "b", "--bc-epochs", "-1"))
@@ -99,7 +99,7 @@ def test_multiplier_choice_is_lgail_only(tmp_path: Path, capsys: pytest.CaptureF
 def test_lgail_defaults_to_pid_at_half_omnisafes_gains_and_gail_has_no_multiplier(tmp_path: Path) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     out = tmp_path / "default"
-    assert main(train_arguments(data, out, "--steps", "400")) == 0
+    assert main(train_arguments(data, out, "--steps", "400", "--no-confidence")) == 0  # the same multiplier
     multiplier = json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]
     # OmniSafe's TRPOPID gains are K_p 0.1, K_i 0.01, K_d 0.01 per 20-episode epoch; LGAIL's epochs hold half.
     assert multiplier["kind"] == "pid"
@@ -129,7 +129,11 @@ def test_pid_gains_reach_the_multiplier_and_need_the_pid_multiplier(
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     out = tmp_path / "gains"
     assert (
-        main(train_arguments(data, out, "--multiplier", "pid", "--pid-gains", "0.5", "0.25", "0", "--steps", "400"))
+        main(
+            train_arguments(
+                data, out, "--multiplier", "pid", "--pid-gains", "0.5", "0.25", "0", "--steps", "400", "--no-confidence"
+            )
+        )
         == 0
     )
     multiplier = json.loads((out / "imitation.json").read_text())["generator"]["multiplier"]
@@ -204,7 +208,7 @@ def test_gradient_penalty_reaches_the_discriminator_and_is_kept_on_resume(
 ) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     out = tmp_path / "penalised"
-    assert main(train_arguments(data, out, "--gradient-penalty", "10", "--steps", "400")) == 0
+    assert main(train_arguments(data, out, "--gradient-penalty", "10", "--steps", "400", "--no-confidence")) == 0
     assert json.loads((out / "imitation.json").read_text())["discriminator"]["gradient_penalty"] == 10.0
     header = (out / "progress.csv").read_text().splitlines()[0].split(",")
     assert "reward_discriminator_gradient_penalty" in header

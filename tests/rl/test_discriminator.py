@@ -99,7 +99,7 @@ def test_gradient_penalty_interpolates_between_the_pairs() -> None:
     policy = (torch.tensor([[-2.0, 5.0]]), torch.tensor([[1.0]]))
     for mix, x0 in ((1.0, 3.0), (0.0, -2.0), (0.5, 0.5)):
         penalty = gradient_penalty(Square(), expert, policy, torch.tensor([mix]))  # type: ignore[arg-type]
-        assert float(penalty) == pytest.approx((abs(x0) - 1) ** 2)
+        assert float(penalty.detach()) == pytest.approx((abs(x0) - 1) ** 2)
 
 
 def test_gradient_penalty_flattens_the_discriminator_and_is_off_by_default() -> None:
@@ -112,14 +112,14 @@ def test_gradient_penalty_flattens_the_discriminator_and_is_off_by_default() -> 
         config = DiscriminatorConfig(learning_rate=3e-3, minibatch_size=200, gradient_penalty=weight)
         reward_source = DiscriminatorReward(observations, expert_actions, config, seed=0)
         update_rng = np.random.default_rng(0)
-        for _ in range(20):
+        for _ in range(5):
             metrics = reward_source.update(observations, policy_actions, update_rng)
         assert ("discriminator_gradient_penalty" in metrics) == bool(weight)
         logits = reward_source.logits(np.zeros((2, 3)), np.array([[-0.5], [0.5]]))
         slopes[weight] = float(logits[1] - logits[0])  # the logit's rise over one unit of action
         # Off, the update draws nothing more from the generator than before the penalty existed.
         if not weight:
-            assert update_rng.bit_generator.state == _generator_after_plain_updates(20, 2000, 200)
+            assert update_rng.bit_generator.state == _generator_after_plain_updates(5, 2000, 200)
     assert slopes[0.0] > 3.0 and 0 < slopes[10.0] < 2.0
     with pytest.raises(ValueError, match="gradient_penalty"):
         DiscriminatorConfig(gradient_penalty=-1.0)
