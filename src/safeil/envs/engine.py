@@ -22,7 +22,6 @@ call, right before the stream is next used, which leaves the stream in the same 
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import mujoco
@@ -30,7 +29,7 @@ import numpy as np
 
 from safeil.envs.layout import Layout, LayoutError, sample_layout
 from safeil.envs.lidar import LIDAR_BINS, floor_lidar
-from safeil.envs.physics import BatchPhysics
+from safeil.envs.physics import BatchPhysics, default_physics_threads
 from safeil.envs.robots import RobotSpec, sensor_observation
 from safeil.envs.rules import Scene, TaskRules, task_rules
 from safeil.envs.tasks import GREMLIN_TRAVEL, TaskSpec
@@ -94,7 +93,7 @@ class SafetyNavEngine:
         robot: the robot.
         spec: the task content.
         num_worlds: batch size N.
-        num_threads: physics threads; defaults to ``min(N, os.cpu_count())``.
+        num_threads: physics threads; defaults to ``physics.default_physics_threads(N)``.
         max_episode_steps: time limit (1000 in the reference).
 
     Attributes:
@@ -125,7 +124,7 @@ class SafetyNavEngine:
         self.datas = [mujoco.MjData(self.model) for _ in range(num_worlds)]
         self.action_size = self.model.nu
         self.observation_size = robot.observation_size + LIDAR_BINS * len(spec.lidar_blocks)
-        threads = num_threads if num_threads is not None else min(num_worlds, os.cpu_count() or 1)
+        threads = num_threads if num_threads is not None else default_physics_threads(num_worlds)
         self.physics = BatchPhysics(
             self.model,
             self.datas,

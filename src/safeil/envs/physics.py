@@ -1,4 +1,4 @@
-"""The compiled-physics layer of the engine: N MjData of one model stepped on all cores.
+"""The compiled-physics layer of the engine: N MjData of one model stepped on the cores it may use.
 
 One :class:`BatchPhysics` step runs, per world, the control write, ``substeps`` x ``mj_step`` (moving the
 gremlins' mocap targets before each substep, docs/tasks.md, "Gremlin motion"), the closing ``mj_forward``
@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -148,6 +149,21 @@ if njit is not None:
             _call_mujoco(step, stepping, data)
         _call_mujoco(forward, model, data)
         sensors[:] = readings
+
+
+def default_physics_threads(num_worlds: int) -> int:
+    """Physics threads when the caller names none: the cores this process may use, at most ``num_worlds``.
+
+    ``OMP_NUM_THREADS``, the usual way to tell a process how many threads it may run, caps the count
+    (its first entry, as OpenMP reads a nested list such as ``"2,1"``; a value that is not a positive
+    integer is ignored, as OpenMP ignores it). ``safeil sweep`` sets it to 1 for each job
+    (``safeil.sweep.worker``), so that jobs side by side do not share cores.
+    """
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    first = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
+    if first.isdigit() and int(first) > 0:
+        cores = min(cores, int(first))
+    return max(1, min(num_worlds, cores))
 
 
 _MUJOCO_FUNCTIONS = _mujoco_function_addresses() if njit is not None else None

@@ -91,7 +91,8 @@ class SafetyNavVectorEnv(gym.vector.VectorEnv):
         task: "Goal", "Button" or "Push".
         level: 0, 1 or 2.
         num_envs: batch size.
-        num_threads: physics threads (default: number of cores, at most ``num_envs``).
+        num_threads: physics threads (default: the cores this process may use, at most ``num_envs``;
+            ``safeil.envs.physics.default_physics_threads``).
         max_episode_steps: time limit, 1000 as in the reference.
         render_mode: ``"rgb_array"`` renders sub-environment 0.
     """
