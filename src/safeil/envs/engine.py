@@ -1,4 +1,4 @@
-"""Batched Safety Gym task engine: N worlds of one task, stepped on all cores.
+"""Batched Safety Gym task engine: N worlds of one task, stepped on the cores it may use.
 
 The engine holds the batch's state (worlds, random streams, layouts, placed objects, step counters) and
 runs the reset and the step in the order of docs/tasks.md ("Step", "Reset"), written once for a batch.

@@ -84,7 +84,7 @@ def sub_seeds(seed: int | Sequence[int | None] | None, num_envs: int) -> list[in
 
 
 class SafetyNavVectorEnv(gym.vector.VectorEnv):
-    """``num_envs`` worlds of one Safety Gym task, stepped together on all cores.
+    """``num_envs`` worlds of one Safety Gym task, stepped together on the cores it may use.
 
     Args:
         robot: "Point", "Car" or "Doggo".
