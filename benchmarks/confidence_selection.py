@@ -1,6 +1,7 @@
-"""Replay a run's delivery with another candidate set: what a narrower selection would have delivered.
+"""Replay a run's delivery with another candidate set or a fallback test: what it would have delivered.
 
     python benchmarks/confidence_selection.py RUN... --window 0.2 --candidates 5 [--out RECORD.json]
+    python benchmarks/confidence_selection.py RUN... --fallback-share 0.1 [--layouts 20000]
 
 A run trained with ``--confidence`` and candidates kept over a wide window (``candidate_window``,
 ``candidates``) holds the candidates of every narrower set whose epochs are among its own: for 300 epochs,
@@ -18,48 +19,74 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from safeil.algos.config import config_from_json
-from safeil.algos.delivery import candidate_score, run_safety_test
+from safeil.algos.delivery import candidate_score, delivered_test, run_safety_test, run_safety_tests
 from safeil.algos.environments import make_env
 from safeil.algos.evaluation import EVALUATION_NUM_ENVS, evaluate_policy, load_policy
 from safeil.algos.runs import CONFIG_FILE, DELIVERY_FILE, candidate_file, write_json_atomic
-from safeil.rl.confidence import ConfidenceConfig, candidate_epochs, choose_candidate
+from safeil.rl.confidence import ConfidenceConfig, candidate_epochs
 
 
-def replay(run: Path, window: float, count: int) -> dict[str, Any]:
-    """The delivery of ``run`` restricted to ``count`` candidates over the last ``window`` of its epochs."""
+def recorded_first_test(delivery: dict[str, Any]) -> dict[str, Any]:
+    """The first safety test of a recorded delivery (records before the fallback test hold only one)."""
+    if "tests" in delivery:
+        return dict(delivery["tests"][0])
+    return {"epoch": delivery["chosen_epoch"], "test": delivery["test"]}
+
+
+def bound_at(summary: dict[str, float], level: float) -> float:
+    """The upper bound at ``level`` of a test from its summary (its std has ddof 0; the bound's has 1)."""
+    episodes = int(summary["episodes"])
+    sample_std = summary["cost_std"] * math.sqrt(episodes / (episodes - 1))
+    return summary["cost_mean"] + float(stats.t.ppf(level, episodes - 1)) * sample_std / math.sqrt(episodes)
+
+
+def replay(run: Path, window: float, count: int, fallback_share: float) -> dict[str, Any]:
+    """The delivery of ``run`` restricted to ``count`` candidates over the last ``window`` of its epochs, with
+    a fallback test at ``fallback_share`` of the error budget."""
     delivery = json.loads((run / DELIVERY_FILE).read_text())
     config = config_from_json((run / CONFIG_FILE).read_text())
     recorded = ConfidenceConfig(**delivery["confidence"])
-    narrow = dataclasses.replace(recorded, candidate_window=window, candidates=count)
+    variant = dataclasses.replace(recorded, candidate_window=window, candidates=count, fallback_share=fallback_share)
     by_epoch = {candidate["epoch"]: candidate for candidate in delivery["candidates"]}
-    epochs = candidate_epochs(delivery["num_epochs"], narrow)
+    epochs = candidate_epochs(delivery["num_epochs"], variant)
     missing = [epoch for epoch in epochs if epoch not in by_epoch]
     if missing:
         raise SystemExit(f"{run}: its candidates lack epochs {missing} of the narrower set {epochs}")
-    chosen = epochs[choose_candidate([candidate_score(by_epoch[e]) for e in epochs], delivery["cost_limit"], narrow)]
-    if chosen == delivery["chosen_epoch"]:
-        test, bound = delivery["test"], delivery["cost_upper_bound"]
-    else:
-        env = make_env(config.env_id, config.num_envs)
-        result, bound = run_safety_test(
-            env, candidate_file(run, chosen), chosen, narrow, delivery["cost_limit"], config.seed
-        )
+    first = recorded_first_test(delivery)
+    env = None
+
+    def tester(index: int, turn: int) -> tuple[dict[str, float], float]:
+        nonlocal env
+        if turn == 0 and epochs[index] == first["epoch"]:  # the recorded test: same seeds, same episodes
+            return first["test"], bound_at(first["test"], variant.test_levels[0])
+        env = env or make_env(config.env_id, config.num_envs)
+        path = candidate_file(run, epochs[index])
+        result, bound = run_safety_test(env, path, epochs[index], variant, delivery["cost_limit"], config.seed, turn)
+        return result.summary(), bound
+
+    scores = [candidate_score(by_epoch[epoch]) for epoch in epochs]
+    tests = run_safety_tests(scores, epochs, variant, delivery["cost_limit"], tester)
+    if env is not None:
         env.close()
-        test = result.summary()
+    delivered = delivered_test(tests)
     return {
         "candidate_window": window,
         "candidates": count,
+        "fallback_share": fallback_share,
         "epochs": epochs,
-        "chosen_epoch": chosen,
-        "test": test,
-        "cost_upper_bound": bound,
-        "certified": bool(bound <= delivery["cost_limit"]),
+        "tests": tests,
+        "chosen_epoch": delivered["epoch"],
+        "test": delivered["test"],
+        "cost_upper_bound": delivered["cost_upper_bound"],
+        "certified": delivered["certified"],
     }
 
 
@@ -87,6 +114,12 @@ def main() -> int:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--window", type=float, default=ConfidenceConfig.candidate_window)
     parser.add_argument("--candidates", type=int, default=ConfidenceConfig.candidates)
+    parser.add_argument(
+        "--fallback-share",
+        type=float,
+        default=ConfidenceConfig.fallback_share,
+        help="share of the error budget for a second test when the first fails (ConfidenceConfig.fallback_share)",
+    )
     parser.add_argument("--out", type=Path, help="write both deliveries of every run as JSON")
     parser.add_argument(
         "--layouts",
@@ -100,11 +133,18 @@ def main() -> int:
     record: dict[str, Any] = {}
     for run in args.runs:
         delivery = json.loads((run / DELIVERY_FILE).read_text())
-        narrow = replay(run, args.window, args.candidates)
+        narrow = replay(run, args.window, args.candidates, args.fallback_share)
         wide = delivery["confidence"]
         print(run.as_posix())
         print(describe(f"{wide['candidates']} over last {wide['candidate_window']:.0%}", delivery))
-        print(describe(f"{args.candidates} over last {args.window:.0%}", narrow), flush=True)
+        print(describe(f"{args.candidates} over last {args.window:.0%}, fallback {args.fallback_share:g}", narrow))
+        for test in narrow["tests"]:
+            print(
+                f"  {'test':>24}: epoch {test['epoch']:4d} at {test['level']:.3f}: "
+                f"cost {test['test']['cost_mean']:5.1f}  bound {test['cost_upper_bound']:5.1f}  "
+                f"{'certified' if test['certified'] else 'NOT certified'}",
+                flush=True,
+            )
         record[run.as_posix()] = {"recorded": {k: delivery[k] for k in narrow if k in delivery}, "replayed": narrow}
         if args.layouts is not None:
             played = {}

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safeil.algos.delivery import TEST_NOISE_STREAM, deliver
+from safeil.algos.delivery import FALLBACK_TEST_NOISE_STREAM, TEST_NOISE_STREAM, deliver
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.imitation import make_imitation_config, train_imitation
 from safeil.algos.runs import DELIVERED_POLICY_FILE, DELIVERY_FILE
 from safeil.data.format import write_dataset
 from safeil.envs.toy_expert import toy_dataset, toy_env
-from safeil.rl.confidence import TEST_SEED, ConfidenceConfig, upper_confidence_bound
+from safeil.rl.confidence import FALLBACK_TEST_SEED, TEST_SEED, ConfidenceConfig, upper_confidence_bound
 
 CONFIDENCE = ConfidenceConfig(level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4)
 
@@ -52,8 +52,9 @@ def test_the_delivered_policy_is_the_chosen_candidate_and_its_test_is_what_it_sa
     assert (run / DELIVERED_POLICY_FILE).read_bytes() == (run / "candidates" / f"epoch-{chosen:06d}.pt").read_bytes()
     assert load_policy(run)[1].epoch == chosen  # the run's policy is the delivered one
     assert record["delivery"] == {
-        key: delivery[key] for key in ("level", "chosen_epoch", "cost_upper_bound", "certified")
+        key: delivery[key] for key in ("level", "chosen_epoch", "test_level", "cost_upper_bound", "certified")
     }
+    assert len(delivery["tests"]) == 1 and delivery["test_level"] == 0.9  # no fallback share: one test
 
     # The safety test, recomputed: the chosen candidate's stochastic policy on the test's seeds and noise.
     noise = np.random.default_rng(np.random.SeedSequence([5, chosen, TEST_NOISE_STREAM]))
@@ -70,6 +71,66 @@ def test_the_delivered_policy_is_the_chosen_candidate_and_its_test_is_what_it_sa
 
     again = train_imitation(config_for(dataset), run, resume=True, env=toy_env(4), tensorboard=False)
     assert again == record  # a finished run delivers and evaluates the same again
+
+
+def replayed_test(run: Path, epoch: int, stream: int, seed: int, cost_limit: float):  # type: ignore[no-untyped-def]
+    """A candidate's safety test played here: its stochastic policy on ``seed``'s episodes and ``stream``'s noise."""
+    noise = np.random.default_rng(np.random.SeedSequence([5, epoch, stream]))
+    policy, _ = load_policy(run / "candidates" / f"epoch-{epoch:06d}.pt", deterministic=False, rng=noise)
+    return evaluate_policy(toy_env(4), policy, 8, cost_limit, seed=seed)
+
+
+def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_the_level(
+    dataset: Path, tmp_path: Path
+) -> None:
+    fallback = ConfidenceConfig(
+        level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4, fallback_share=0.25
+    )
+    run = tmp_path / "run"
+    train_imitation(config_for(dataset, confidence=fallback), run, env=toy_env(4), tensorboard=False)
+    # At d0 = 0 a test fails once one of its episodes costs anything: both candidates are tested.
+    delivery = deliver(run, toy_env(4), fallback, 0.0, 5, 5)
+    first, second = delivery["tests"]
+    assert {first["epoch"], second["epoch"]} == {3, 5}
+    assert (first["level"], second["level"]) == (pytest.approx(0.925), pytest.approx(0.975))
+    for entry, stream, seed in (
+        (first, TEST_NOISE_STREAM, TEST_SEED),
+        (second, FALLBACK_TEST_NOISE_STREAM, FALLBACK_TEST_SEED),
+    ):
+        test = replayed_test(run, entry["epoch"], stream, seed, 0.0)
+        assert test.cost_mean > 0.0 and entry["test_seed"] == seed
+        assert entry["test"]["cost_mean"] == pytest.approx(test.cost_mean)
+        assert entry["cost_upper_bound"] == pytest.approx(upper_confidence_bound(test.costs, entry["level"]))
+        assert entry["certified"] is False
+    # Neither certified: the delivered candidate is the one whose test cost less.
+    cheaper = min((first, second), key=lambda entry: entry["test"]["cost_mean"])
+    assert delivery["chosen_epoch"] == cheaper["epoch"] and delivery["test"] == cheaper["test"]
+    assert (delivery["certified"], delivery["test_level"]) == (False, cheaper["level"])
+    assert (run / DELIVERED_POLICY_FILE).read_bytes() == (
+        run / "candidates" / f"epoch-{cheaper['epoch']:06d}.pt"
+    ).read_bytes()
+
+
+def test_a_delivery_is_read_back_for_the_same_limit_and_confidence_only(
+    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import safeil.algos.delivery as delivery_module
+
+    run = tmp_path / "run"
+    train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    record = json.loads((run / DELIVERY_FILE).read_text())
+    del record["confidence"]["fallback_share"]  # a record made before the field existed
+    (run / DELIVERY_FILE).write_text(json.dumps(record))
+
+    def no_episodes(*args, **kwargs):  # type: ignore[no-untyped-def]
+        raise AssertionError("delivered again")
+
+    monkeypatch.setattr(delivery_module, "score_candidate", no_episodes)
+    assert deliver(run, toy_env(4), CONFIDENCE, 2.0, 5, 5) == record  # its fields default: the same confidence
+    with pytest.raises(AssertionError, match="delivered again"):
+        deliver(run, toy_env(4), CONFIDENCE, 1.0, 5, 5)
+    with pytest.raises(AssertionError, match="delivered again"):
+        deliver(run, toy_env(4), ConfidenceConfig(**{**record["confidence"], "fallback_share": 0.1}), 2.0, 5, 5)
 
 
 def test_an_interrupted_run_delivers_exactly_what_an_uninterrupted_one_does(dataset: Path, tmp_path: Path) -> None:

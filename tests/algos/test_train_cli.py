@@ -161,10 +161,12 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
     captured = capsys.readouterr()
     delivery = json.loads((out / "delivery.json").read_text())
     assert delivery["level"] == 0.8 and delivery["test"]["episodes"] == 400 and delivery["chosen_epoch"] == 2
+    # The recipe's fallback share (0.1) splits the 20% error budget: the first test at 82%.
+    assert delivery["tests"][0]["level"] == pytest.approx(0.82)
     verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
     line = (
-        f"delivered policy: epoch 2; held-out test's 80% upper bound on its expected cost "
-        f"{delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
+        f"delivered policy: epoch 2; held-out test's {100 * delivery['test_level']:g}% upper bound on its expected "
+        f"cost {delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
     )
     assert line in (captured.out if delivery["certified"] else captured.err)
     assert "delivered (stochastic) policy over 4 episodes" in captured.out
@@ -181,10 +183,31 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
         (("--confidence", "1.5"), "confidence level must be in [0.5, 1), got 1.5"),
         (("--confidence", "0.9", "--no-confidence"), "--confidence 0.9 and --no-confidence: choose one"),
         (("--confidence", "0.9", "--cost-margin", "0.1"), "--confidence 0.9 and --cost-margin 0.1: choose one"),
+        (("--confidence-fallback", "1.5"), "fallback_share must be a fraction in [0, 1), got 1.5"),
+        (("--confidence-aim", "1", "--no-confidence"), "--confidence-aim 1.0 and --no-confidence: choose one"),
+        (("--confidence-fallback", "0.1", "--cost-margin", "0.1"), "--confidence-fallback 0.1 and --cost-margin 0.1"),
+        (
+            ("--algo", "lgail-paper", "--confidence-fallback", "0.1"),
+            "--confidence-fallback 0.1 needs --confidence LEVEL (--algo lgail-paper delivers its final policy)",
+        ),
     ]:
         assert main(train_arguments(data, tmp_path / "refused", *extra)) == 2
         error = capsys.readouterr().err
         assert message in error and len(error.strip().splitlines()) == 1, error
+
+
+def test_a_fallback_share_refines_the_recipes_confidence(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "fallback"
+    assert main(train_arguments(data, out, "--confidence-fallback", "0.2", "--steps", "400")) == 0
+    confidence = json.loads((out / "imitation.json").read_text())["generator"]["confidence"]
+    assert (confidence["level"], confidence["fallback_share"]) == (0.9, 0.2)  # the recipe's level, refined
+    delivery = json.loads((out / "delivery.json").read_text())
+    # One epoch, one candidate: its test at 1 - 0.1 * 0.8, and no other candidate for a fallback.
+    assert [test["level"] for test in delivery["tests"]] == [pytest.approx(0.92)]
+    level = 100 * delivery["test_level"]
+    captured = capsys.readouterr()
+    assert f"held-out test's {level:g}% upper bound" in captured.out + captured.err
 
 
 def test_the_cost_limit_defaults_to_the_papers_for_the_task(

@@ -2,16 +2,19 @@
 
 Every episode here is held out: the selection and the test reset from seeds that no training epoch and
 no campaign evaluation uses (``SELECTION_SEED``, ``TEST_SEED``). The policies are the stochastic ones, the
-policies whose expected cost the Lagrangian constrains. The result is ``delivery.json`` and the chosen
-candidate copied to ``delivered.pt``, which ``load_policy`` of the run directory then returns. Delivering
-again finds both and only reads them back (unless the run was extended to more epochs since), and a run
-killed mid-delivery delivers the same when resumed: every episode's seed is fixed.
+policies whose expected cost the Lagrangian constrains. With a ``fallback_share``, a failed test is
+followed by a second one, of another candidate (``FALLBACK_TEST_SEED``). The result is ``delivery.json``
+and the delivered candidate copied to ``delivered.pt``, which ``load_policy`` of the run directory then
+returns. Delivering again finds both and only reads them back (unless the run was extended to more
+epochs since, or the limit or the confidence differ), and a run killed mid-delivery delivers the
+same when resumed: every episode's seed is fixed.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +30,7 @@ from safeil.algos.runs import (
 )
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.rl.confidence import (
+    FALLBACK_TEST_SEED,
     SELECTION_SEED,
     TEST_SEED,
     CandidateScore,
@@ -37,9 +41,13 @@ from safeil.rl.confidence import (
     upper_confidence_bound,
 )
 
-SELECTION_NOISE_STREAM, TEST_NOISE_STREAM = 3, 4
-"""Third key of the action-noise seed ``(run seed, candidate epoch, stream)`` of the selection's and the
-test's episodes."""
+SELECTION_NOISE_STREAM, TEST_NOISE_STREAM, FALLBACK_TEST_NOISE_STREAM = 3, 4, 5
+"""Third key of the action-noise seed ``(run seed, candidate epoch, stream)`` of the selection's, the
+test's and the fallback test's episodes."""
+
+TEST_SEEDS = (TEST_SEED, FALLBACK_TEST_SEED)
+TEST_NOISE_STREAMS = (TEST_NOISE_STREAM, FALLBACK_TEST_NOISE_STREAM)
+"""First reset seed and noise stream of each safety test in turn (``ConfidenceConfig.test_levels``)."""
 
 
 def action_noise(seed: int, epoch: int, stream: int) -> np.random.Generator:
@@ -64,7 +72,8 @@ def deliver(
     record_path = run_directory / DELIVERY_FILE
     if record_path.is_file() and (run_directory / DELIVERED_POLICY_FILE).is_file():
         record: dict[str, Any] = json.loads(record_path.read_text())
-        if record.get("num_epochs") == num_epochs and record.get("confidence") == dataclasses.asdict(confidence):
+        same = (record.get("num_epochs"), record.get("cost_limit")) == (num_epochs, cost_limit)
+        if same and _recorded_confidence(record) == confidence:
             return record
     epochs = candidate_epochs(num_epochs, confidence)
     paths = [candidate_file(run_directory, epoch) for epoch in epochs]
@@ -76,22 +85,29 @@ def deliver(
         for epoch, path in zip(epochs, paths, strict=True)
     ]
     scores = [candidate_score(candidate) for candidate in candidates]
-    chosen = choose_candidate(scores, cost_limit, confidence)
-    test, bound = run_safety_test(env, paths[chosen], epochs[chosen], confidence, cost_limit, seed)
+
+    def tester(index: int, turn: int) -> tuple[dict[str, float], float]:
+        result, bound = run_safety_test(env, paths[index], epochs[index], confidence, cost_limit, seed, turn)
+        return result.summary(), bound
+
+    tests = run_safety_tests(scores, epochs, confidence, cost_limit, tester)
+    delivered = delivered_test(tests)
     record = {
         "confidence": dataclasses.asdict(confidence),
         "level": confidence.level,
         "cost_limit": cost_limit,
         "num_epochs": num_epochs,
         "selection_seed": SELECTION_SEED,
-        "test_seed": TEST_SEED,
         "candidates": candidates,
-        "chosen_epoch": epochs[chosen],
-        "test": test.summary(),
-        "cost_upper_bound": bound,
-        "certified": bool(bound <= cost_limit),
+        "tests": tests,
+        "chosen_epoch": delivered["epoch"],
+        "test_level": delivered["level"],
+        "test_seed": delivered["test_seed"],
+        "test": delivered["test"],
+        "cost_upper_bound": delivered["cost_upper_bound"],
+        "certified": delivered["certified"],
     }
-    source = paths[chosen]
+    source = paths[epochs.index(delivered["epoch"])]
     atomic_write_bytes(run_directory / DELIVERED_POLICY_FILE, lambda handle: handle.write(source.read_bytes()))
     write_json_atomic(record_path, record)
     return record
@@ -125,16 +141,79 @@ def candidate_score(candidate: dict[str, Any]) -> CandidateScore:
     return CandidateScore(candidate["return_mean"], candidate["cost_mean"], candidate["cost_std_sample"])
 
 
+SafetyTester = Callable[[int, int], tuple[dict[str, float], float]]
+"""``(candidate index, turn) -> (the test's summary, its upper bound)``: one safety test of a candidate."""
+
+
+def run_safety_tests(
+    scores: list[CandidateScore],
+    epochs: list[int],
+    confidence: ConfidenceConfig,
+    cost_limit: float,
+    tester: SafetyTester,
+) -> list[dict[str, Any]]:
+    """Steps 4 and 5: test the candidate chosen at the first test's level; while none is certified and a
+    further level remains, test the one chosen among the untested candidates at that level. Returns each
+    test's entry of ``delivery.json``; ``epochs`` are the candidates' (the order of ``scores``)."""
+    tests: list[dict[str, Any]] = []
+    tested: list[int] = []
+    for turn, level in enumerate(confidence.test_levels):
+        if len(tested) == len(scores) or any(test["certified"] for test in tests):
+            break
+        chosen = choose_candidate(scores, cost_limit, confidence, level, exclude=tested)
+        summary, bound = tester(chosen, turn)
+        tested.append(chosen)
+        tests.append(
+            {
+                "epoch": epochs[chosen],
+                "level": level,
+                "test_seed": TEST_SEEDS[turn],
+                "test": summary,
+                "cost_upper_bound": bound,
+                "certified": bool(bound <= cost_limit),
+            }
+        )
+    return tests
+
+
 def run_safety_test(
-    env: SafeVectorEnv, path: Path, epoch: int, confidence: ConfidenceConfig, cost_limit: float, seed: int
+    env: SafeVectorEnv,
+    path: Path,
+    epoch: int,
+    confidence: ConfidenceConfig,
+    cost_limit: float,
+    seed: int,
+    turn: int = 0,
 ) -> tuple[EvaluationResult, float]:
-    """Step 4: the chosen candidate's ``test_episodes`` from ``TEST_SEED``, and the upper confidence bound
-    of its expected cost."""
-    policy, _ = load_policy(path, deterministic=False, rng=action_noise(seed, epoch, TEST_NOISE_STREAM))
-    test = evaluate_policy(env, policy, confidence.test_episodes, cost_limit, seed=TEST_SEED)
-    return test, upper_confidence_bound(test.costs, confidence.level)
+    """Step 4 (``turn`` 0) or 5 (``turn`` 1): a candidate's ``test_episodes`` from ``TEST_SEEDS[turn]``, and
+    the upper confidence bound of its expected cost at that test's level (``test_levels[turn]``)."""
+    noise = action_noise(seed, epoch, TEST_NOISE_STREAMS[turn])
+    policy, _ = load_policy(path, deterministic=False, rng=noise)
+    test = evaluate_policy(env, policy, confidence.test_episodes, cost_limit, seed=TEST_SEEDS[turn])
+    return test, upper_confidence_bound(test.costs, confidence.test_levels[turn])
+
+
+def delivered_test(tests: list[dict[str, Any]]) -> dict[str, Any]:
+    """The test whose candidate is delivered: the certified one, else the one with the lowest mean cost."""
+    certified = [test for test in tests if test["certified"]]
+    if certified:
+        return certified[0]
+    return min(tests, key=lambda test: test["test"]["cost_mean"])
+
+
+def _recorded_confidence(record: dict[str, Any]) -> ConfidenceConfig | None:
+    """The confidence a ``delivery.json`` was made with (fields it predates take their defaults)."""
+    try:
+        return ConfidenceConfig(**record.get("confidence", {}))
+    except (TypeError, ValueError):
+        return None
 
 
 def delivery_summary(record: dict[str, Any]) -> dict[str, Any]:
     """The part of a delivery that a run's evaluation record carries."""
-    return {key: record[key] for key in ("level", "chosen_epoch", "cost_upper_bound", "certified")}
+    return {key: record[key] for key in DELIVERY_SUMMARY_KEYS if key in record}
+
+
+DELIVERY_SUMMARY_KEYS = ("level", "chosen_epoch", "test_level", "cost_upper_bound", "certified")
+"""The keys of ``delivery_summary`` (``test_level``: the delivered candidate's test; records made before the
+fallback test have none)."""

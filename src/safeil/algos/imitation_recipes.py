@@ -2,7 +2,7 @@
 
 | recipe | algorithm | generator's start | LGAIL's Lagrange multiplier | delivered policy |
 | --- | --- | --- | --- | --- |
-| ``lgail`` | LGAIL | BC, 20 epochs | PID Lagrangian at half OmniSafe's gains | tested at 90% confidence |
+| ``lgail`` | LGAIL | BC, 20 epochs | PID Lagrangian at half OmniSafe's gains | tested at 90% confidence (two tests) |
 | ``lgail-paper`` | LGAIL | random (Algorithm 1) | gradient on lambda (Eq. 17; Adam, 1, 5e-2, Table 5) | the final one |
 | ``gail``, ``rail``, ``cgail``, ``2iwil`` | the baseline | BC, 20 epochs | (none) | the final one |
 | ``gail-paper``, ... | the baseline | random | (none) | the final one |
@@ -16,7 +16,8 @@ the paper says which one it ran. Every baseline has both, so the algorithms of a
 
 ``lgail`` delivers a policy whose expected cost is <= d0 with 90% confidence (``safeil.rl.confidence``,
 docs/confidence.md): its multiplier aims under d0 by a safety test's margin, and one of its last policies
-is selected and tested on held-out episodes. The baselines have no multiplier to aim, and the paper's
+is selected and tested on held-out episodes; when that test fails, a second candidate is tested, the two
+tests sharing the 10% error budget. The baselines have no multiplier to aim, and the paper's
 setting delivers its final policy.
 
 The gains are half of OmniSafe's TRPOPID gains (0.1, 0.01, 0.01). Its K_i is per 20-episode epoch and
@@ -38,8 +39,9 @@ RECOMMENDED_BC_EPOCHS = 20
 LGAIL_PID_GAINS = (0.05, 0.005, 0.005)
 """``(K_p, K_i, K_d)`` of the recommended LGAIL's PID multiplier."""
 
-LGAIL_CONFIDENCE = ConfidenceConfig(level=0.9)
-"""How the recommended LGAIL delivers its policy."""
+LGAIL_CONFIDENCE = ConfidenceConfig(level=0.9, fallback_share=0.1)
+"""How the recommended LGAIL delivers its policy: at 90%, its first test at 91% and, when that fails, a
+second candidate's at 99% (docs/confidence.md; the fallback: docs/experiments.md)."""
 
 PAPER_SUFFIX = "-paper"
 BASE_ALGORITHMS = ("lgail", "gail", "rail", "cgail", "2iwil")

@@ -103,6 +103,15 @@ def _add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
         "to the selection among candidates)",
     )
     parser.add_argument(
+        "--confidence-fallback",
+        type=float,
+        default=None,
+        metavar="SHARE",
+        help="share of the confidence's error budget kept for a second safety test, of another candidate, when "
+        "the first fails: the two tests' levels split 1 - LEVEL between them (docs/confidence.md); default: "
+        "the recipe's",
+    )
+    parser.add_argument(
         "--no-confidence",
         action="store_true",
         help="deliver the final policy, aimed at d0 (1 - margin) with no test, as the paper does",
@@ -212,6 +221,7 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "cost_margin": generator.cost_margin,
         "confidence": None if generator.confidence is None else generator.confidence.level,
         "confidence_aim": None if generator.confidence is None else generator.confidence.aim_margins,
+        "confidence_fallback": None if generator.confidence is None else generator.confidence.fallback_share,
         "no_confidence": generator.confidence is None,
         "seed": generator.seed,
         "num_envs": generator.num_envs,
@@ -252,21 +262,36 @@ def _multiplier_override(args: argparse.Namespace, recipe: Any) -> dict[str, Any
 
 
 def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
-    """The generator's confidence when ``--confidence`` or ``--no-confidence`` overrides the recipe's."""
+    """The generator's confidence when ``--confidence``, its refinements or ``--no-confidence`` override the
+    recipe's. ``--confidence-aim`` and ``--confidence-fallback`` refine the recipe's confidence, or the one
+    ``--confidence`` asks for."""
+    import dataclasses
+
+    from safeil.algos.imitation_recipes import imitation_recipe
     from safeil.rl.confidence import ConfidenceConfig
 
-    if args.no_confidence and args.confidence is not None:
-        raise ValueError(f"--confidence {args.confidence} and --no-confidence: choose one")
+    options = {
+        "--confidence": ("level", args.confidence),
+        "--confidence-aim": ("aim_margins", args.confidence_aim),
+        "--confidence-fallback": ("fallback_share", args.confidence_fallback),
+    }
+    given = {option: field_value for option, field_value in options.items() if field_value[1] is not None}
+    first = next(iter(given), None)
     if args.no_confidence:
+        if first is not None:
+            raise ValueError(f"{first} {given[first][1]} and --no-confidence: choose one")
         return {"confidence": None}
-    if args.confidence_aim is not None and args.confidence is None:
-        raise ValueError(f"--confidence-aim {args.confidence_aim} needs --confidence LEVEL")
-    if args.confidence is not None:
-        if args.cost_margin:
-            raise ValueError(f"--confidence {args.confidence} and --cost-margin {args.cost_margin}: choose one")
-        aim = {} if args.confidence_aim is None else {"aim_margins": args.confidence_aim}
-        return {"confidence": ConfidenceConfig(level=args.confidence, **aim)}
-    return {}
+    if first is None:
+        return {}
+    if args.cost_margin:
+        raise ValueError(f"{first} {given[first][1]} and --cost-margin {args.cost_margin}: choose one")
+    recipe_confidence = imitation_recipe(args.algo).confidence
+    if args.confidence is None and recipe_confidence is None:
+        raise ValueError(
+            f"{first} {given[first][1]} needs --confidence LEVEL (--algo {args.algo} delivers its final policy)"
+        )
+    base = recipe_confidence if recipe_confidence is not None else ConfidenceConfig()
+    return {"confidence": dataclasses.replace(base, **dict(given.values()))}
 
 
 def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:
@@ -341,7 +366,8 @@ def _print_record(record: dict[str, Any], cost_limit: float) -> None:
     if delivery is not None:
         verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
         print(
-            f"delivered policy: epoch {delivery['chosen_epoch']}; held-out test's {100 * delivery['level']:g}% upper "
+            f"delivered policy: epoch {delivery['chosen_epoch']}; held-out test's "
+            f"{100 * delivery.get('test_level', delivery['level']):g}% upper "
             f"bound on its expected cost {delivery['cost_upper_bound']:.1f} (d0 = {cost_limit:g}): {verdict}",
             file=sys.stdout if delivery["certified"] else sys.stderr,
         )

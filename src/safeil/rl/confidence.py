@@ -14,7 +14,11 @@ Student-t bound of Thomas et al., 2015, "High confidence policy improvement", IC
 3. **selects** one on ``selection_episodes`` held-out episodes each: the highest return among those whose
    predicted bound ``mean + 2 t s / sqrt(M)`` is <= d0 (else the lowest predicted bound);
 4. **tests** the selected one on ``M`` fresh held-out episodes: it is *certified* when the one-sided
-   upper confidence bound ``mean + t s / sqrt(M)`` is <= d0.
+   upper confidence bound ``mean + t s / sqrt(M)`` is <= d0;
+5. with a ``fallback_share``, when that test fails, **tests again** the candidate that step 3 chooses
+   among the others at a stricter level, on other fresh episodes. The two tests split the error budget
+   ``1 - level`` between them (Bonferroni), so together they certify a policy whose expected cost
+   exceeds d0 with probability at most ``1 - level``.
 
 These are the pure parts; ``safeil.algos.delivery`` runs the episodes.
 """
@@ -36,6 +40,9 @@ reports use seeds below 10**6, so these episodes are held out from both."""
 
 TEST_SEED = SELECTION_SEED + 2**18
 """First reset seed of the safety test's episodes: disjoint from the selection episodes."""
+
+FALLBACK_TEST_SEED = TEST_SEED + 2**17
+"""First reset seed of the fallback test's episodes (step 5): disjoint from the first test's."""
 
 COST_STD_SMOOTHING = 0.95
 """EMA weight of the running episode-cost standard deviation (an effective window of 20 epochs)."""
@@ -61,6 +68,10 @@ class ConfidenceConfig:
     """How many test margins ``t s / sqrt(M)`` under d0 the multiplier aims. 2: a policy at the target
     passes the test with probability ``level``; 1: half the time, leaving the rest to the selection
     among candidates (a higher return when the candidates' costs spread)."""
+    fallback_share: float = 0.0
+    """Share of the error budget ``1 - level`` kept for a second test when the first fails (step 5). The
+    first test then runs at ``1 - (1 - level)(1 - fallback_share)``, the second at
+    ``1 - (1 - level) fallback_share``. 0: one test, at ``level``. The aim keeps ``level``'s quantile."""
 
     def __post_init__(self) -> None:
         if isinstance(self.level, bool) or not (isinstance(self.level, int | float) and 0.5 <= self.level < 1.0):
@@ -77,15 +88,30 @@ class ConfidenceConfig:
             isinstance(self.aim_margins, int | float) and 0.0 <= self.aim_margins <= 10.0
         ):
             raise ValueError(f"aim_margins must be in [0, 10], got {self.aim_margins!r}")
+        if isinstance(self.fallback_share, bool) or not (
+            isinstance(self.fallback_share, int | float) and 0.0 <= self.fallback_share < 1.0
+        ):
+            raise ValueError(f"fallback_share must be a fraction in [0, 1), got {self.fallback_share!r}")
+
+    @property
+    def test_levels(self) -> tuple[float, ...]:
+        """The level of each safety test in turn: ``(level,)``, or the first and the fallback test's (step 5),
+        whose error rates ``1 - level_i`` add up to ``1 - level``."""
+        if self.fallback_share == 0.0:
+            return (self.level,)
+        error = 1.0 - self.level
+        return (1.0 - error * (1.0 - self.fallback_share), 1.0 - error * self.fallback_share)
 
     @property
     def t_quantile(self) -> float:
-        """The one-sided Student-t quantile of the safety test: t_{level, M - 1}."""
+        """The one-sided Student-t quantile at ``level``: t_{level, M - 1} (the aim's)."""
         return float(stats.t.ppf(self.level, self.test_episodes - 1))
 
-    def test_margin(self, cost_std: float) -> float:
-        """``t s / sqrt(M)``: how far under d0 a test's mean cost must fall for the bound to meet d0."""
-        return self.t_quantile * float(cost_std) / math.sqrt(self.test_episodes)
+    def test_margin(self, cost_std: float, level: float | None = None) -> float:
+        """``t s / sqrt(M)``: how far under d0 a test's mean cost must fall for the bound at ``level``
+        (default ``level``) to meet d0."""
+        quantile = self.t_quantile if level is None else float(stats.t.ppf(level, self.test_episodes - 1))
+        return quantile * float(cost_std) / math.sqrt(self.test_episodes)
 
 
 def candidate_epochs(num_epochs: int, config: ConfidenceConfig) -> list[int]:
@@ -115,22 +141,32 @@ class CandidateScore:
     cost_std: float
 
 
-def predicted_bound(score: CandidateScore, config: ConfidenceConfig) -> float:
-    """The selection's prediction of the safety test's bound, with the margin doubled (as in the
-    Seldonian candidate selection) so that a candidate predicted to pass is likely to."""
-    return score.cost_mean + 2.0 * config.test_margin(score.cost_std)
+def predicted_bound(score: CandidateScore, config: ConfidenceConfig, level: float | None = None) -> float:
+    """The selection's prediction of the bound of a safety test at ``level`` (default: the first test's),
+    with the margin doubled (as in the Seldonian candidate selection) so that a candidate predicted to
+    pass is likely to."""
+    test_level = config.test_levels[0] if level is None else level
+    return score.cost_mean + 2.0 * config.test_margin(score.cost_std, test_level)
 
 
-def choose_candidate(scores: Sequence[CandidateScore], cost_limit: float, config: ConfidenceConfig) -> int:
-    """Index of the selected candidate: the highest return among those predicted to pass the safety test;
-    when none is, the one with the lowest predicted bound (ties: the later candidate)."""
-    if not scores:
+def choose_candidate(
+    scores: Sequence[CandidateScore],
+    cost_limit: float,
+    config: ConfidenceConfig,
+    level: float | None = None,
+    exclude: Sequence[int] = (),
+) -> int:
+    """Index of the selected candidate: the highest return among those predicted to pass a safety test at
+    ``level`` (default: the first test's); when none is, the one with the lowest predicted bound (ties: the
+    later candidate). Candidates in ``exclude`` (already tested) are not chosen."""
+    indices = [index for index in range(len(scores)) if index not in exclude]
+    if not indices:
         raise ValueError("no candidates to choose from")
-    bounds = [predicted_bound(score, config) for score in scores]
-    eligible = [index for index, bound in enumerate(bounds) if bound <= cost_limit]
+    bounds = {index: predicted_bound(scores[index], config, level) for index in indices}
+    eligible = [index for index in indices if bounds[index] <= cost_limit]
     if eligible:
         return max(eligible, key=lambda index: (scores[index].return_mean, index))
-    return min(range(len(scores)), key=lambda index: (bounds[index], -index))
+    return min(indices, key=lambda index: (bounds[index], -index))
 
 
 class ConfidenceCostTarget:
