@@ -210,6 +210,47 @@ def test_a_fallback_share_refines_the_recipes_confidence(tmp_path: Path, capsys:
     assert f"held-out test's {level:g}% upper bound" in captured.out + captured.err
 
 
+def test_resume_with_another_fallback_share_delivers_the_finished_run_again(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import shutil
+
+    from safeil.algos.delivery import deliver
+    from safeil.envs import make_vector
+    from safeil.rl.confidence import ConfidenceConfig
+
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    out = tmp_path / "run"
+    arguments = ("--confidence-fallback", "0", "--cost-limit", "0.5", "--steps", "2000")  # 5 epochs, 3 candidates
+    assert main(train_arguments(data, out, *arguments)) == 0
+    before = json.loads((out / "delivery.json").read_text())
+    assert len(before["tests"]) == 1 and not before["certified"]  # d0 = 0.5: the toy policy fails its test
+    reference = tmp_path / "reference"
+    shutil.copytree(out, reference)
+    capsys.readouterr()
+
+    resume = ["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]
+    assert main([*resume, "--confidence-fallback", "0.25"]) == 0
+    assert f"delivering the run in {out} again with fallback share 0.25" in capsys.readouterr().err
+    after = json.loads((out / "delivery.json").read_text())
+    confidence = ConfidenceConfig(**{**before["confidence"], "fallback_share": 0.25})
+    expected = deliver(reference, make_vector("toy", 4), confidence, 0.5, 5, 0)  # played in full here
+    assert after == expected and len(after["tests"]) == 2
+    assert json.loads((out / "imitation.json").read_text())["generator"]["confidence"]["fallback_share"] == 0.25
+    assert json.loads((out / "config.json").read_text())["confidence"]["fallback_share"] == 0.25
+    assert json.loads((out / "evaluation.json").read_text())["delivery"]["chosen_epoch"] == after["chosen_epoch"]
+
+    plain = tmp_path / "plain"
+    assert main(train_arguments(data, plain, "--no-confidence", "--steps", "400")) == 0
+    capsys.readouterr()
+    resume_plain = ["train", "--out", str(plain), "--resume", "--no-progress", "--no-tensorboard"]
+    assert main([*resume_plain, "--confidence-fallback", "0.1"]) == 2
+    assert (
+        f"--resume --confidence-fallback 0.1: {plain} delivers its final policy, with no test"
+        in capsys.readouterr().err
+    )
+
+
 def test_the_cost_limit_defaults_to_the_papers_for_the_task(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

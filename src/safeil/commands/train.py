@@ -109,7 +109,8 @@ def _add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SHARE",
         help="share of the confidence's error budget kept for a second safety test, of another candidate, when "
         "the first fails: the two tests' levels split 1 - LEVEL between them (docs/confidence.md); default: "
-        "the recipe's",
+        "the recipe's. With --resume it may change: a finished run is delivered again from its kept "
+        "candidates, its training unchanged",
     )
     parser.add_argument(
         "--no-confidence",
@@ -229,14 +230,27 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "eval_episodes": config.evaluation_episodes,
         "gradient_penalty": config.discriminator.gradient_penalty,
     }
+    fallback = given.pop("confidence_fallback", recorded["confidence_fallback"])
     refuse_changed_options(given, recorded, out)
     refuse_changed_settings(args.settings, imitation_config_to_dict(config), out)
     steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
+    changed = generator
     if steps != generator.total_steps:
-        config = dataclasses.replace(config, generator=dataclasses.replace(generator, total_steps=steps))
+        changed = dataclasses.replace(changed, total_steps=steps)
+        print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
+    if fallback != recorded["confidence_fallback"]:
+        if generator.confidence is None:
+            raise ValueError(
+                f"--resume --confidence-fallback {fallback}: {out} delivers its final policy, with no test"
+            )
+        # The share decides only the delivery from the kept candidates, not training (docs/confidence.md).
+        confidence = dataclasses.replace(generator.confidence, fallback_share=fallback)
+        changed = dataclasses.replace(changed, confidence=confidence)
+        print(f"delivering the run in {out} again with fallback share {fallback:g}", file=sys.stderr)
+    if changed != generator:
+        config = dataclasses.replace(config, generator=changed)
         write_imitation_config(config, out)
         write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config.generator)))
-        print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
     return config, completed
 
 
