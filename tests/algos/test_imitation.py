@@ -73,7 +73,7 @@ def test_the_recommended_recipes_clone_first_and_lgail_uses_the_pid_multiplier_a
     assert isinstance(lgail, PIDMultiplierConfig)
     assert (lgail.proportional_gain, lgail.integral_gain, lgail.derivative_gain) == (0.05, 0.005, 0.005)
     recommended = make_imitation_config("lgail", tmp_path / "data.h5", env_id="toy").generator
-    assert recommended.confidence == ConfidenceConfig(level=0.9)
+    assert recommended.confidence == ConfidenceConfig(level=0.9, fallback_share=0.1)
     assert make_imitation_config("lgail-paper", tmp_path / "data.h5").generator.confidence is None
     assert make_imitation_config("gail", tmp_path / "data.h5").generator.confidence is None
     margin = make_imitation_config("lgail", tmp_path / "data.h5", cost_margin=0.1).generator
