@@ -12,19 +12,21 @@ from safeil.commands._campaign_report import paper_comparison
 from safeil.report.runs import Run
 
 
-def _run(algorithm: str, cost: float, returns: float, rate: float, within: float) -> Run:
-    evaluation = {"cost_mean": cost, "return_mean": returns, "cost_rate": rate, "fraction_within_limit": within}
+def _run(algorithm: str, cost: float, returns: float, rate: float, within: float, certified: bool | None = None) -> Run:
+    evaluation: dict = {"cost_mean": cost, "return_mean": returns, "cost_rate": rate, "fraction_within_limit": within}
+    if certified is not None:
+        evaluation["delivery"] = {"level": 0.9, "chosen_epoch": 1, "cost_upper_bound": 1.0, "certified": certified}
     return Run(Path("r"), algorithm, "PointGoal1-v0", 25.0, 0, {"env_steps": np.array([1.0])}, evaluation)
 
 
 def test_the_comparison_puts_the_paper_beside_the_mean_over_seeds() -> None:
-    runs = {"lgail+bc": [_run("lgail+bc", 20.0, 12.0, 0.02, 0.6), _run("lgail+bc", 30.0, 14.0, 0.04, 0.4)],
+    runs = {"lgail+bc": [_run("lgail+bc", 20.0, 12.0, 0.02, 0.6, True), _run("lgail+bc", 30.0, 14.0, 0.04, 0.4, False)],
             "gail": [_run("gail", 41.5, 19.0, 0.05, 0.2)]}  # fmt: skip
     table = paper_comparison("PointGoal1-v0", 25.0, runs)
     assert table is not None
-    # LGAIL: Cost (20 + 30) / 2 = 25.0 against the paper's 22.5; Return 13.0 against 10.1.
-    assert "| LGAIL (BC start) | 25.0 | 22.5 | +2.5 | 13.0 | 10.1 | +2.9 | 0.030 | 0.026 | 50% |" in table
-    assert "| GAIL | 41.5 † | 86.5 | -45.0 | 19.0 | 7.7 | +11.3 | 0.050 | 0.100 | 20% |" in table
+    # LGAIL: Cost (20 + 30) / 2 = 25.0 against the paper's 22.5; Return 13.0 against 10.1; one delivery certified.
+    assert "| LGAIL (BC start) | 25.0 | 22.5 | +2.5 | 13.0 | 10.1 | +2.9 | 0.030 | 0.026 | 50% | 1 of 2 |" in table
+    assert "| GAIL | 41.5 † | 86.5 | -45.0 | 19.0 | 7.7 | +11.3 | 0.050 | 0.100 | 20% | — |" in table
     assert paper_comparison("PointGoal1-v0", 10.0, runs) is None  # the paper has no such row
 
 

@@ -39,15 +39,17 @@ def _recorded(campaign: Campaign, jobs: Sequence[Job]) -> tuple[list[Path], list
 
 
 def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str, list[Run]]) -> str | None:
-    """Table 1/7 beside safeil's: per algorithm, Cost and Return (safeil, paper, difference), Cost Rate."""
+    """Table 1/7 beside safeil's: per algorithm, Cost and Return (safeil, paper, difference), Cost Rate, the
+    fraction of episodes within d0, and how many of the seeds' deliveries are certified (docs/confidence.md;
+    "—" for an algorithm that delivers its final policy)."""
     paper = PAPER_RESULTS.get((env_id, float(cost_limit)))
     if paper is None:
         return None
     lines = [
         f"#### {env_id} (d0 = {cost_limit:g}) against the paper",
         "",
-        "| algorithm | Cost | paper | diff | Return | paper | diff | Cost Rate | paper | within d0 |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| algorithm | Cost | paper | diff | Return | paper | diff | Cost Rate | paper | within d0 | certified |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for algorithm in ordered_algorithms(runs_by_algorithm):
         evaluations = [run.evaluation for run in runs_by_algorithm[algorithm] if run.evaluation is not None]
@@ -59,10 +61,12 @@ def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str
         rate = np.mean([float(evaluation["cost_rate"]) for evaluation in evaluations])
         within = np.mean([float(evaluation["fraction_within_limit"]) for evaluation in evaluations])
         mark = " †" if cost > cost_limit else ""
+        deliveries = [evaluation["delivery"] for evaluation in evaluations if "delivery" in evaluation]
+        certified = sum(bool(delivery["certified"]) for delivery in deliveries)
         lines.append(
             f"| {algorithm_label(algorithm)} | {cost:.1f}{mark} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
             f"{returns:.1f} | {cell[3]:.1f} | {returns - cell[3]:+.1f} | {rate:.3f} | {cell[2]:.3f} | "
-            f"{100 * within:.0f}% |"
+            f"{100 * within:.0f}% | {f'{certified} of {len(deliveries)}' if deliveries else '—'} |"
         )
     lines += ["", f"† Cost above d0. Paper: {_paper_source(env_id)}; safeil: mean over its finished seeds.", ""]
     return "\n".join(lines)
