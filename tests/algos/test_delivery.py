@@ -4,7 +4,9 @@ the run's policy from then on. Checked against evaluations recomputed here, on t
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +41,19 @@ def config_for(path: Path, **overrides):  # type: ignore[no-untyped-def]
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_dataset(toy_dataset(4), tmp_path_factory.mktemp("data") / "toy.h5")
+
+
+@pytest.fixture(scope="module")
+def finished_run(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished run of ``config_for(dataset)``, delivered; tests that change it work on a copy."""
+    run = tmp_path_factory.mktemp("finished") / "run"
+    train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    return run
+
+
+def copy_of(run: Path, tmp_path: Path) -> Path:
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run"
 
 
 def test_the_delivered_policy_is_the_chosen_candidate_and_its_test_is_what_it_says(
@@ -81,13 +96,11 @@ def replayed_test(run: Path, epoch: int, stream: int, seed: int, cost_limit: flo
 
 
 def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_the_level(
-    dataset: Path, tmp_path: Path
+    finished_run: Path, tmp_path: Path
 ) -> None:
-    fallback = ConfidenceConfig(
-        level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4, fallback_share=0.25
-    )
-    run = tmp_path / "run"
-    train_imitation(config_for(dataset, confidence=fallback), run, env=toy_env(4), tensorboard=False)
+    # The share decides only the delivery: the run trained with one test has the candidates it needs.
+    fallback = dataclasses.replace(CONFIDENCE, fallback_share=0.25)
+    run = copy_of(finished_run, tmp_path)
     # At d0 = 0 a test fails once one of its episodes costs anything: both candidates are tested.
     delivery = deliver(run, toy_env(4), fallback, 0.0, 5, 5)
     first, second = delivery["tests"]
@@ -112,12 +125,11 @@ def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_th
 
 
 def test_a_delivery_is_read_back_for_the_same_limit_and_confidence_only(
-    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import safeil.algos.delivery as delivery_module
 
-    run = tmp_path / "run"
-    train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    run = copy_of(finished_run, tmp_path)
     record = json.loads((run / DELIVERY_FILE).read_text())
     del record["confidence"]["fallback_share"]  # a record made before the field existed
     (run / DELIVERY_FILE).write_text(json.dumps(record))
