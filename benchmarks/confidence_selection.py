@@ -63,13 +63,14 @@ def replay(run: Path, window: float, count: int, fallback_share: float) -> dict[
     first = recorded_first_test(delivery)
     env = None
 
-    def tester(index: int, turn: int) -> tuple[dict[str, float], float]:
+    def tester(index: int, turn: int, level: float) -> tuple[dict[str, float], float]:
         nonlocal env
         if turn == 0 and epochs[index] == first["epoch"]:  # the recorded test: same seeds, same episodes
-            return first["test"], bound_at(first["test"], variant.test_levels[0])
+            return first["test"], bound_at(first["test"], level)
         env = env or make_env(config.env_id, config.num_envs)
         path = candidate_file(run, epochs[index])
-        result, bound = run_safety_test(env, path, epochs[index], variant, delivery["cost_limit"], config.seed, turn)
+        cost_limit = delivery["cost_limit"]
+        result, bound = run_safety_test(env, path, epochs[index], variant, cost_limit, config.seed, turn, level)
         return result.summary(), bound
 
     scores = [candidate_score(by_epoch[epoch]) for epoch in epochs]

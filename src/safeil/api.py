@@ -8,14 +8,13 @@ environment that reports a per-step cost in ``info["cost"]`` (through
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_SEED, EvaluationResult, PolicyMetadata
 from safeil.algos.evaluation import load_policy as _load_policy
-from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS, ImitationRecipe, imitation_recipe
+from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS, ImitationRecipe, recipe_confidence
 from safeil.envs.protocol import SafeVectorEnv
 
 TrainingCallback = Callable[[dict[str, float]], None]
@@ -83,11 +82,9 @@ def train(
         same for its mean action under ``"deterministic"``, and the training Cost Rate.
     """
     from safeil.algos.imitation import make_imitation_config, train_imitation
-    from safeil.rl.confidence import ConfidenceConfig
 
     if isinstance(overrides.get("confidence"), int | float):  # a level: the recipe's confidence at that level
-        base = imitation_recipe(recipe).confidence or ConfidenceConfig()
-        overrides["confidence"] = dataclasses.replace(base, level=float(overrides["confidence"]))
+        overrides["confidence"] = recipe_confidence(recipe, level=float(overrides["confidence"]))
     if isinstance(env, str):
         data, cost_limit = _task_defaults(env, data, cost_limit)
     elif data is None or cost_limit is None:

@@ -12,13 +12,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from safeil.algos.delivery import FALLBACK_TEST_NOISE_STREAM, TEST_NOISE_STREAM, deliver
+from safeil.algos.delivery import FALLBACK_TEST_NOISE_STREAM, TEST_NOISE_STREAM, deliver, run_safety_tests
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.imitation import make_imitation_config, train_imitation
 from safeil.algos.runs import DELIVERED_POLICY_FILE, DELIVERY_FILE
 from safeil.data.format import write_dataset
 from safeil.envs.toy_expert import toy_dataset, toy_env
-from safeil.rl.confidence import FALLBACK_TEST_SEED, TEST_SEED, ConfidenceConfig, upper_confidence_bound
+from safeil.rl.confidence import (
+    FALLBACK_TEST_SEED,
+    TEST_SEED,
+    CandidateScore,
+    ConfidenceConfig,
+    upper_confidence_bound,
+)
 
 CONFIDENCE = ConfidenceConfig(level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4)
 
@@ -122,6 +128,31 @@ def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_th
     assert (run / DELIVERED_POLICY_FILE).read_bytes() == (
         run / "candidates" / f"epoch-{cheaper['epoch']:06d}.pt"
     ).read_bytes()
+
+
+def test_two_tests_of_policies_at_the_limit_certify_one_no_more_often_than_one_minus_the_level() -> None:
+    """The worst case for the guarantee: every candidate's expected cost is exactly d0, so a certificate is
+    always wrong. The first and the fallback test together give one with probability 0.09 + 0.91 * 0.01 =
+    0.0991 <= 0.1; testing the fallback at the level itself would give 0.19. Each simulated delivery goes
+    through the tests' loop, its episode costs drawn normal around d0 (std 40, 100 episodes)."""
+    config = ConfidenceConfig(level=0.9, test_episodes=100, fallback_share=0.1)
+    rng = np.random.default_rng(3)
+    limit, trials = 25.0, 6000
+    scores = [CandidateScore(10.0, 20.0, 30.0), CandidateScore(12.0, 21.0, 30.0)]
+
+    def at_the_limit(index: int, turn: int, level: float) -> tuple[dict[str, float], float]:
+        costs = rng.normal(limit, 40.0, 100)
+        return {"cost_mean": float(costs.mean())}, upper_confidence_bound(costs, level)
+
+    deliveries = [run_safety_tests(scores, [1, 2], config, limit, at_the_limit) for _ in range(trials)]
+    certified = np.mean([any(test["certified"] for test in tests) for tests in deliveries])
+    assert certified == pytest.approx(0.0991, abs=0.012)  # 0.012: about 3 standard errors of 6,000 trials
+    second = [tests[1] for tests in deliveries if len(tests) == 2]
+    assert len(second) == sum(not tests[0]["certified"] for tests in deliveries)  # a fallback only after a failure
+    # Neither candidate is predicted to pass (20 + 2 * 1.34 * 30 / 10 = 28.0 and 29.0 > 25): the first test
+    # takes the lower prediction, epoch 1; the fallback the other, at 99%.
+    assert {test["epoch"] for test in second} == {2} and all(test["level"] == pytest.approx(0.99) for test in second)
+    assert {tests[0]["epoch"] for tests in deliveries} == {1}
 
 
 def test_a_delivery_is_read_back_for_the_same_limit_and_confidence_only(

@@ -161,12 +161,12 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
     captured = capsys.readouterr()
     delivery = json.loads((out / "delivery.json").read_text())
     assert delivery["level"] == 0.8 and delivery["test"]["episodes"] == 400 and delivery["chosen_epoch"] == 2
-    # The recipe's fallback share (0.1) splits the 20% error budget: the first test at 82%.
-    assert delivery["tests"][0]["level"] == pytest.approx(0.82)
+    # Two epochs keep one candidate: nothing to fall back on, so one test at the level itself.
+    assert [test["level"] for test in delivery["tests"]] == [0.8]
     verdict = "certified" if delivery["certified"] else "NOT certified: the bound exceeds d0"
     line = (
-        f"delivered policy: epoch 2; held-out test's {100 * delivery['test_level']:g}% upper bound on its expected "
-        f"cost {delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
+        f"delivered policy: epoch 2; held-out test's 80% upper bound on its expected cost "
+        f"{delivery['cost_upper_bound']:.1f} (d0 = 2): {verdict}"
     )
     assert line in (captured.out if delivery["certified"] else captured.err)
     assert "delivered (stochastic) policy over 4 episodes" in captured.out
@@ -196,59 +196,25 @@ def test_confidence_delivers_a_tested_policy_and_conflicting_options_are_refused
         assert message in error and len(error.strip().splitlines()) == 1, error
 
 
-def test_a_fallback_share_refines_the_recipes_confidence(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_fallback_share_refines_the_recipes_confidence_and_stays_as_recorded_on_resume(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
     out = tmp_path / "fallback"
-    assert main(train_arguments(data, out, "--confidence-fallback", "0.2", "--steps", "400")) == 0
+    arguments = ("--confidence-fallback", "0.2", "--cost-limit", "0.5", "--steps", "2000")  # 5 epochs, 3 candidates
+    assert main(train_arguments(data, out, *arguments)) == 0
     confidence = json.loads((out / "imitation.json").read_text())["generator"]["confidence"]
     assert (confidence["level"], confidence["fallback_share"]) == (0.9, 0.2)  # the recipe's level, refined
     delivery = json.loads((out / "delivery.json").read_text())
-    # One epoch, one candidate: its test at 1 - 0.1 * 0.8, and no other candidate for a fallback.
-    assert [test["level"] for test in delivery["tests"]] == [pytest.approx(0.92)]
-    level = 100 * delivery["test_level"]
+    # At d0 = 0.5 the toy policy fails its first test (at 1 - 0.1 * 0.8 = 92%); the fallback runs at 98%.
+    assert [test["level"] for test in delivery["tests"]] == [pytest.approx(0.92), pytest.approx(0.98)]
     captured = capsys.readouterr()
-    assert f"held-out test's {level:g}% upper bound" in captured.out + captured.err
+    assert f"held-out test's {100 * delivery['test_level']:g}% upper bound" in captured.out + captured.err
 
-
-def test_resume_with_another_fallback_share_delivers_the_finished_run_again(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    import shutil
-
-    from safeil.algos.delivery import deliver
-    from safeil.envs import make_vector
-    from safeil.rl.confidence import ConfidenceConfig
-
-    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
-    out = tmp_path / "run"
-    arguments = ("--confidence-fallback", "0", "--cost-limit", "0.5", "--steps", "2000")  # 5 epochs, 3 candidates
-    assert main(train_arguments(data, out, *arguments)) == 0
-    before = json.loads((out / "delivery.json").read_text())
-    assert len(before["tests"]) == 1 and not before["certified"]  # d0 = 0.5: the toy policy fails its test
-    reference = tmp_path / "reference"
-    shutil.copytree(out, reference)
-    capsys.readouterr()
-
+    # Delivering again after seeing a test would spend the error budget twice: the share stays as recorded.
     resume = ["train", "--out", str(out), "--resume", "--no-progress", "--no-tensorboard"]
-    assert main([*resume, "--confidence-fallback", "0.25"]) == 0
-    assert f"delivering the run in {out} again with fallback share 0.25" in capsys.readouterr().err
-    after = json.loads((out / "delivery.json").read_text())
-    confidence = ConfidenceConfig(**{**before["confidence"], "fallback_share": 0.25})
-    expected = deliver(reference, make_vector("toy", 4), confidence, 0.5, 5, 0)  # played in full here
-    assert after == expected and len(after["tests"]) == 2
-    assert json.loads((out / "imitation.json").read_text())["generator"]["confidence"]["fallback_share"] == 0.25
-    assert json.loads((out / "config.json").read_text())["confidence"]["fallback_share"] == 0.25
-    assert json.loads((out / "evaluation.json").read_text())["delivery"]["chosen_epoch"] == after["chosen_epoch"]
-
-    plain = tmp_path / "plain"
-    assert main(train_arguments(data, plain, "--no-confidence", "--steps", "400")) == 0
-    capsys.readouterr()
-    resume_plain = ["train", "--out", str(plain), "--resume", "--no-progress", "--no-tensorboard"]
-    assert main([*resume_plain, "--confidence-fallback", "0.1"]) == 2
-    assert (
-        f"--resume --confidence-fallback 0.1: {plain} delivers its final policy, with no test"
-        in capsys.readouterr().err
-    )
+    assert main([*resume, "--confidence-fallback", "0.5"]) == 2
+    assert "--confidence-fallback 0.5 (recorded: 0.2)" in capsys.readouterr().err
 
 
 def test_the_cost_limit_defaults_to_the_papers_for_the_task(

@@ -36,6 +36,9 @@ def test_a_replayed_fallback_is_the_delivery_played_in_full(tmp_path: Path) -> N
     assert not recorded["certified"]  # at d0 = 0.5 the toy policies fail: the fallback has work to do
 
     replayed = confidence_selection.replay(run, 1.0, 3, 0.25)
+    # Its first test is the recorded one, reused (at the new level); its fallback is played.
+    assert replayed["tests"][0]["epoch"] == recorded["chosen_epoch"]
+    assert replayed["tests"][0]["test"] == recorded["test"]
     full_copy = tmp_path / "full"
     shutil.copytree(run, full_copy)
     full = deliver(

@@ -49,6 +49,13 @@ TEST_SEEDS = (TEST_SEED, FALLBACK_TEST_SEED)
 TEST_NOISE_STREAMS = (TEST_NOISE_STREAM, FALLBACK_TEST_NOISE_STREAM)
 """First reset seed and noise stream of each safety test in turn (``ConfidenceConfig.test_levels``)."""
 
+DELIVERY_SUMMARY_KEYS = ("level", "chosen_epoch", "test_level", "cost_upper_bound", "certified")
+"""The keys of ``delivery_summary`` (``test_level``: the delivered candidate's test; records made before the
+fallback test have none)."""
+
+SafetyTester = Callable[[int, int, float], tuple[dict[str, float], float]]
+"""``(candidate index, turn, level) -> (the test's summary, its upper bound at level)``: one safety test."""
+
 
 def action_noise(seed: int, epoch: int, stream: int) -> np.random.Generator:
     """The action noise of a candidate's delivery episodes."""
@@ -80,14 +87,15 @@ def deliver(
     missing = [str(path.relative_to(run_directory)) for path in paths if not path.is_file()]
     if missing:
         raise FileNotFoundError(f"{run_directory}: the run has no candidate {', '.join(missing)} to deliver from")
+    first_level = confidence.test_levels(len(epochs))[0]
     candidates = [
-        score_candidate(run_directory, env, path, epoch, confidence, cost_limit, seed)
+        score_candidate(run_directory, env, path, epoch, confidence, cost_limit, seed, first_level)
         for epoch, path in zip(epochs, paths, strict=True)
     ]
     scores = [candidate_score(candidate) for candidate in candidates]
 
-    def tester(index: int, turn: int) -> tuple[dict[str, float], float]:
-        result, bound = run_safety_test(env, paths[index], epochs[index], confidence, cost_limit, seed, turn)
+    def tester(index: int, turn: int, level: float) -> tuple[dict[str, float], float]:
+        result, bound = run_safety_test(env, paths[index], epochs[index], confidence, cost_limit, seed, turn, level)
         return result.summary(), bound
 
     tests = run_safety_tests(scores, epochs, confidence, cost_limit, tester)
@@ -121,9 +129,10 @@ def score_candidate(
     confidence: ConfidenceConfig,
     cost_limit: float,
     seed: int,
+    first_level: float,
 ) -> dict[str, Any]:
     """Step 3's episodes of one candidate (``selection_episodes`` from ``SELECTION_SEED``): its entry in
-    ``delivery.json``."""
+    ``delivery.json``, with its predicted bound for the first test (at ``first_level``)."""
     policy, _ = load_policy(path, deterministic=False, rng=action_noise(seed, epoch, SELECTION_NOISE_STREAM))
     result = evaluate_policy(env, policy, confidence.selection_episodes, cost_limit, seed=SELECTION_SEED)
     score = CandidateScore(result.return_mean, result.cost_mean, float(result.costs.std(ddof=1)))
@@ -132,17 +141,13 @@ def score_candidate(
         "file": str(path.relative_to(run_directory)),
         **result.summary(),
         "cost_std_sample": score.cost_std,
-        "predicted_bound": predicted_bound(score, confidence),
+        "predicted_bound": predicted_bound(score, confidence, first_level),
     }
 
 
 def candidate_score(candidate: dict[str, Any]) -> CandidateScore:
     """The selection's figures of a candidate entry of ``delivery.json``."""
     return CandidateScore(candidate["return_mean"], candidate["cost_mean"], candidate["cost_std_sample"])
-
-
-SafetyTester = Callable[[int, int], tuple[dict[str, float], float]]
-"""``(candidate index, turn) -> (the test's summary, its upper bound)``: one safety test of a candidate."""
 
 
 def run_safety_tests(
@@ -157,11 +162,11 @@ def run_safety_tests(
     test's entry of ``delivery.json``; ``epochs`` are the candidates' (the order of ``scores``)."""
     tests: list[dict[str, Any]] = []
     tested: list[int] = []
-    for turn, level in enumerate(confidence.test_levels):
-        if len(tested) == len(scores) or any(test["certified"] for test in tests):
+    for turn, level in enumerate(confidence.test_levels(len(scores))):
+        if any(test["certified"] for test in tests):
             break
         chosen = choose_candidate(scores, cost_limit, confidence, level, exclude=tested)
-        summary, bound = tester(chosen, turn)
+        summary, bound = tester(chosen, turn, level)
         tested.append(chosen)
         tests.append(
             {
@@ -183,14 +188,15 @@ def run_safety_test(
     confidence: ConfidenceConfig,
     cost_limit: float,
     seed: int,
-    turn: int = 0,
+    turn: int,
+    level: float,
 ) -> tuple[EvaluationResult, float]:
     """Step 4 (``turn`` 0) or 5 (``turn`` 1): a candidate's ``test_episodes`` from ``TEST_SEEDS[turn]``, and
-    the upper confidence bound of its expected cost at that test's level (``test_levels[turn]``)."""
+    the upper confidence bound at ``level`` of its expected cost."""
     noise = action_noise(seed, epoch, TEST_NOISE_STREAMS[turn])
     policy, _ = load_policy(path, deterministic=False, rng=noise)
     test = evaluate_policy(env, policy, confidence.test_episodes, cost_limit, seed=TEST_SEEDS[turn])
-    return test, upper_confidence_bound(test.costs, confidence.test_levels[turn])
+    return test, upper_confidence_bound(test.costs, level)
 
 
 def delivered_test(tests: list[dict[str, Any]]) -> dict[str, Any]:
@@ -203,8 +209,11 @@ def delivered_test(tests: list[dict[str, Any]]) -> dict[str, Any]:
 
 def _recorded_confidence(record: dict[str, Any]) -> ConfidenceConfig | None:
     """The confidence a ``delivery.json`` was made with (fields it predates take their defaults)."""
+    recorded = record.get("confidence")
+    if not isinstance(recorded, dict):
+        return None
     try:
-        return ConfidenceConfig(**record.get("confidence", {}))
+        return ConfidenceConfig(**recorded)
     except (TypeError, ValueError):
         return None
 
@@ -212,8 +221,3 @@ def _recorded_confidence(record: dict[str, Any]) -> ConfidenceConfig | None:
 def delivery_summary(record: dict[str, Any]) -> dict[str, Any]:
     """The part of a delivery that a run's evaluation record carries."""
     return {key: record[key] for key in DELIVERY_SUMMARY_KEYS if key in record}
-
-
-DELIVERY_SUMMARY_KEYS = ("level", "chosen_epoch", "test_level", "cost_upper_bound", "certified")
-"""The keys of ``delivery_summary`` (``test_level``: the delivered candidate's test; records made before the
-fallback test have none)."""

@@ -27,7 +27,9 @@ were halved with it (docs/experiments.md).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from safeil.rl.behavior_cloning import BehaviorCloningConfig
 from safeil.rl.confidence import ConfidenceConfig
@@ -114,6 +116,13 @@ def imitation_recipe(name: str) -> ImitationRecipe:
     if name not in IMITATION_RECIPES:
         raise ValueError(f"unknown algorithm {name!r}; expected one of {', '.join(IMITATION_RECIPES)}")
     return IMITATION_RECIPES[name]
+
+
+def recipe_confidence(name: str, **changes: Any) -> ConfidenceConfig:
+    """The confidence of recipe ``name`` with ``changes`` to its fields (``level``, ``aim_margins``, ...): what
+    ``--confidence LEVEL`` and its refinements ask for. A recipe that delivers its final policy starts from
+    the default :class:`ConfidenceConfig`."""
+    return dataclasses.replace(imitation_recipe(name).confidence or ConfidenceConfig(), **changes)
 
 
 @dataclass(frozen=True)

@@ -109,8 +109,7 @@ def _add_constraint_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SHARE",
         help="share of the confidence's error budget kept for a second safety test, of another candidate, when "
         "the first fails: the two tests' levels split 1 - LEVEL between them (docs/confidence.md); default: "
-        "the recipe's. With --resume it may change: a finished run is delivered again from its kept "
-        "candidates, its training unchanged",
+        "the recipe's",
     )
     parser.add_argument(
         "--no-confidence",
@@ -230,27 +229,14 @@ def _resumed_config(args: argparse.Namespace, out: Path) -> tuple[Any, int]:
         "eval_episodes": config.evaluation_episodes,
         "gradient_penalty": config.discriminator.gradient_penalty,
     }
-    fallback = given.pop("confidence_fallback", recorded["confidence_fallback"])
     refuse_changed_options(given, recorded, out)
     refuse_changed_settings(args.settings, imitation_config_to_dict(config), out)
     steps = extended_steps(given, generator.total_steps, completed * generator.steps_per_epoch)
-    changed = generator
     if steps != generator.total_steps:
-        changed = dataclasses.replace(changed, total_steps=steps)
-        print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
-    if fallback != recorded["confidence_fallback"]:
-        if generator.confidence is None:
-            raise ValueError(
-                f"--resume --confidence-fallback {fallback}: {out} delivers its final policy, with no test"
-            )
-        # The share decides only the delivery from the kept candidates, not training (docs/confidence.md).
-        confidence = dataclasses.replace(generator.confidence, fallback_share=fallback)
-        changed = dataclasses.replace(changed, confidence=confidence)
-        print(f"delivering the run in {out} again with fallback share {fallback:g}", file=sys.stderr)
-    if changed != generator:
-        config = dataclasses.replace(config, generator=changed)
+        config = dataclasses.replace(config, generator=dataclasses.replace(generator, total_steps=steps))
         write_imitation_config(config, out)
         write_json_atomic(out / CONFIG_FILE, json.loads(config_to_json(config.generator)))
+        print(f"extending the run in {out} to {steps} steps", file=sys.stderr)
     return config, completed
 
 
@@ -279,10 +265,7 @@ def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
     """The generator's confidence when ``--confidence``, its refinements or ``--no-confidence`` override the
     recipe's. ``--confidence-aim`` and ``--confidence-fallback`` refine the recipe's confidence, or the one
     ``--confidence`` asks for."""
-    import dataclasses
-
-    from safeil.algos.imitation_recipes import imitation_recipe
-    from safeil.rl.confidence import ConfidenceConfig
+    from safeil.algos.imitation_recipes import imitation_recipe, recipe_confidence
 
     options = {
         "--confidence": ("level", args.confidence),
@@ -299,13 +282,11 @@ def _confidence_override(args: argparse.Namespace) -> dict[str, Any]:
         return {}
     if args.cost_margin:
         raise ValueError(f"{first} {given[first][1]} and --cost-margin {args.cost_margin}: choose one")
-    recipe_confidence = imitation_recipe(args.algo).confidence
-    if args.confidence is None and recipe_confidence is None:
+    if args.confidence is None and imitation_recipe(args.algo).confidence is None:
         raise ValueError(
             f"{first} {given[first][1]} needs --confidence LEVEL (--algo {args.algo} delivers its final policy)"
         )
-    base = recipe_confidence if recipe_confidence is not None else ConfidenceConfig()
-    return {"confidence": dataclasses.replace(base, **dict(given.values()))}
+    return {"confidence": recipe_confidence(args.algo, **dict(given.values()))}
 
 
 def _new_config(args: argparse.Namespace, cost_limit: float) -> Any:

@@ -44,6 +44,10 @@ TEST_SEED = SELECTION_SEED + 2**18
 FALLBACK_TEST_SEED = TEST_SEED + 2**17
 """First reset seed of the fallback test's episodes (step 5): disjoint from the first test's."""
 
+MAX_SELECTION_EPISODES = TEST_SEED - SELECTION_SEED
+MAX_TEST_EPISODES = FALLBACK_TEST_SEED - TEST_SEED
+"""The most episodes a selection and a test may play, so that their reset seeds stay disjoint."""
+
 COST_STD_SMOOTHING = 0.95
 """EMA weight of the running episode-cost standard deviation (an effective window of 20 epochs)."""
 
@@ -76,10 +80,10 @@ class ConfidenceConfig:
     def __post_init__(self) -> None:
         if isinstance(self.level, bool) or not (isinstance(self.level, int | float) and 0.5 <= self.level < 1.0):
             raise ValueError(f"confidence level must be in [0.5, 1), got {self.level!r}")
-        for name in ("test_episodes", "selection_episodes"):
+        for name, most in (("test_episodes", MAX_TEST_EPISODES), ("selection_episodes", MAX_SELECTION_EPISODES)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 2:
-                raise ValueError(f"{name} must be an integer >= 2, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int) or not 2 <= value <= most:
+                raise ValueError(f"{name} must be an integer in [2, {most}], got {value!r}")
         if isinstance(self.candidates, bool) or not isinstance(self.candidates, int) or self.candidates < 1:
             raise ValueError(f"candidates must be an integer >= 1, got {self.candidates!r}")
         if not (isinstance(self.candidate_window, int | float) and 0.0 < self.candidate_window <= 1.0):
@@ -93,11 +97,11 @@ class ConfidenceConfig:
         ):
             raise ValueError(f"fallback_share must be a fraction in [0, 1), got {self.fallback_share!r}")
 
-    @property
-    def test_levels(self) -> tuple[float, ...]:
-        """The level of each safety test in turn: ``(level,)``, or the first and the fallback test's (step 5),
-        whose error rates ``1 - level_i`` add up to ``1 - level``."""
-        if self.fallback_share == 0.0:
+    def test_levels(self, candidates: int) -> tuple[float, ...]:
+        """The level of each safety test in turn among ``candidates``: ``(level,)``, or the first and the
+        fallback test's (step 5), whose error rates ``1 - level_i`` add up to ``1 - level``. A single
+        candidate leaves nothing to fall back on: one test at ``level``."""
+        if self.fallback_share == 0.0 or candidates < 2:
             return (self.level,)
         error = 1.0 - self.level
         return (1.0 - error * (1.0 - self.fallback_share), 1.0 - error * self.fallback_share)
@@ -141,24 +145,22 @@ class CandidateScore:
     cost_std: float
 
 
-def predicted_bound(score: CandidateScore, config: ConfidenceConfig, level: float | None = None) -> float:
-    """The selection's prediction of the bound of a safety test at ``level`` (default: the first test's),
-    with the margin doubled (as in the Seldonian candidate selection) so that a candidate predicted to
-    pass is likely to."""
-    test_level = config.test_levels[0] if level is None else level
-    return score.cost_mean + 2.0 * config.test_margin(score.cost_std, test_level)
+def predicted_bound(score: CandidateScore, config: ConfidenceConfig, level: float) -> float:
+    """The selection's prediction of the bound of a safety test at ``level``, with the margin doubled (as in
+    the Seldonian candidate selection) so that a candidate predicted to pass is likely to."""
+    return score.cost_mean + 2.0 * config.test_margin(score.cost_std, level)
 
 
 def choose_candidate(
     scores: Sequence[CandidateScore],
     cost_limit: float,
     config: ConfidenceConfig,
-    level: float | None = None,
+    level: float,
     exclude: Sequence[int] = (),
 ) -> int:
     """Index of the selected candidate: the highest return among those predicted to pass a safety test at
-    ``level`` (default: the first test's); when none is, the one with the lowest predicted bound (ties: the
-    later candidate). Candidates in ``exclude`` (already tested) are not chosen."""
+    ``level``; when none is, the one with the lowest predicted bound (ties: the later candidate).
+    Candidates in ``exclude`` (already tested) are not chosen."""
     indices = [index for index in range(len(scores)) if index not in exclude]
     if not indices:
         raise ValueError("no candidates to choose from")
