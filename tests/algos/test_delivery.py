@@ -4,19 +4,27 @@ the run's policy from then on. Checked against evaluations recomputed here, on t
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from safeil.algos.delivery import FALLBACK_TEST_NOISE_STREAM, TEST_NOISE_STREAM, deliver
+from safeil.algos.delivery import FALLBACK_TEST_NOISE_STREAM, TEST_NOISE_STREAM, deliver, run_safety_tests
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.imitation import make_imitation_config, train_imitation
 from safeil.algos.runs import DELIVERED_POLICY_FILE, DELIVERY_FILE
 from safeil.data.format import write_dataset
 from safeil.envs.toy_expert import toy_dataset, toy_env
-from safeil.rl.confidence import FALLBACK_TEST_SEED, TEST_SEED, ConfidenceConfig, upper_confidence_bound
+from safeil.rl.confidence import (
+    FALLBACK_TEST_SEED,
+    TEST_SEED,
+    CandidateScore,
+    ConfidenceConfig,
+    upper_confidence_bound,
+)
 
 CONFIDENCE = ConfidenceConfig(level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4)
 
@@ -39,6 +47,19 @@ def config_for(path: Path, **overrides):  # type: ignore[no-untyped-def]
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_dataset(toy_dataset(4), tmp_path_factory.mktemp("data") / "toy.h5")
+
+
+@pytest.fixture(scope="module")
+def finished_run(dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished run of ``config_for(dataset)``, delivered; tests that change it work on a copy."""
+    run = tmp_path_factory.mktemp("finished") / "run"
+    train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    return run
+
+
+def copy_of(run: Path, tmp_path: Path) -> Path:
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run"
 
 
 def test_the_delivered_policy_is_the_chosen_candidate_and_its_test_is_what_it_says(
@@ -81,13 +102,11 @@ def replayed_test(run: Path, epoch: int, stream: int, seed: int, cost_limit: flo
 
 
 def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_the_level(
-    dataset: Path, tmp_path: Path
+    finished_run: Path, tmp_path: Path
 ) -> None:
-    fallback = ConfidenceConfig(
-        level=0.9, test_episodes=8, candidates=2, candidate_window=1.0, selection_episodes=4, fallback_share=0.25
-    )
-    run = tmp_path / "run"
-    train_imitation(config_for(dataset, confidence=fallback), run, env=toy_env(4), tensorboard=False)
+    # The share decides only the delivery: the run trained with one test has the candidates it needs.
+    fallback = dataclasses.replace(CONFIDENCE, fallback_share=0.25)
+    run = copy_of(finished_run, tmp_path)
     # At d0 = 0 a test fails once one of its episodes costs anything: both candidates are tested.
     delivery = deliver(run, toy_env(4), fallback, 0.0, 5, 5)
     first, second = delivery["tests"]
@@ -111,13 +130,37 @@ def test_a_failed_test_is_followed_by_one_of_another_candidate_at_the_rest_of_th
     ).read_bytes()
 
 
+def test_two_tests_of_policies_at_the_limit_certify_one_no_more_often_than_one_minus_the_level() -> None:
+    """The worst case for the guarantee: every candidate's expected cost is exactly d0, so a certificate is
+    always wrong. The first and the fallback test together give one with probability 0.09 + 0.91 * 0.01 =
+    0.0991 <= 0.1; testing the fallback at the level itself would give 0.19. Each simulated delivery goes
+    through the tests' loop, its episode costs drawn normal around d0 (std 40, 100 episodes)."""
+    config = ConfidenceConfig(level=0.9, test_episodes=100, fallback_share=0.1)
+    rng = np.random.default_rng(3)
+    limit, trials = 25.0, 6000
+    scores = [CandidateScore(10.0, 20.0, 30.0), CandidateScore(12.0, 21.0, 30.0)]
+
+    def at_the_limit(index: int, turn: int, level: float) -> tuple[dict[str, float], float]:
+        costs = rng.normal(limit, 40.0, 100)
+        return {"cost_mean": float(costs.mean())}, upper_confidence_bound(costs, level)
+
+    deliveries = [run_safety_tests(scores, [1, 2], config, limit, at_the_limit) for _ in range(trials)]
+    certified = np.mean([any(test["certified"] for test in tests) for tests in deliveries])
+    assert certified == pytest.approx(0.0991, abs=0.012)  # 0.012: about 3 standard errors of 6,000 trials
+    second = [tests[1] for tests in deliveries if len(tests) == 2]
+    assert len(second) == sum(not tests[0]["certified"] for tests in deliveries)  # a fallback only after a failure
+    # Neither candidate is predicted to pass (20 + 2 * 1.34 * 30 / 10 = 28.0 and 29.0 > 25): the first test
+    # takes the lower prediction, epoch 1; the fallback the other, at 99%.
+    assert {test["epoch"] for test in second} == {2} and all(test["level"] == pytest.approx(0.99) for test in second)
+    assert {tests[0]["epoch"] for tests in deliveries} == {1}
+
+
 def test_a_delivery_is_read_back_for_the_same_limit_and_confidence_only(
-    dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    finished_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import safeil.algos.delivery as delivery_module
 
-    run = tmp_path / "run"
-    train_imitation(config_for(dataset), run, env=toy_env(4), tensorboard=False)
+    run = copy_of(finished_run, tmp_path)
     record = json.loads((run / DELIVERY_FILE).read_text())
     del record["confidence"]["fallback_share"]  # a record made before the field existed
     (run / DELIVERY_FILE).write_text(json.dumps(record))
