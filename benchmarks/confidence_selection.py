@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from safeil.algos.config import config_from_json
 from safeil.algos.delivery import candidate_score, delivered_test, run_safety_test, run_safety_tests
@@ -41,11 +40,12 @@ def recorded_first_test(delivery: dict[str, Any]) -> dict[str, Any]:
     return {"epoch": delivery["chosen_epoch"], "test": delivery["test"]}
 
 
-def bound_at(summary: dict[str, float], level: float) -> float:
-    """The upper bound at ``level`` of a test from its summary (its std has ddof 0; the bound's has 1)."""
+def bound_at(summary: dict[str, float], config: ConfidenceConfig, level: float) -> float:
+    """The upper bound at ``level`` of a test of ``config.test_episodes`` episodes, from its summary (whose
+    std has ddof 0; the bound's has 1)."""
     episodes = int(summary["episodes"])
     sample_std = summary["cost_std"] * math.sqrt(episodes / (episodes - 1))
-    return summary["cost_mean"] + float(stats.t.ppf(level, episodes - 1)) * sample_std / math.sqrt(episodes)
+    return summary["cost_mean"] + config.test_margin(sample_std, level)
 
 
 def replay(run: Path, window: float, count: int, fallback_share: float) -> dict[str, Any]:
@@ -66,7 +66,7 @@ def replay(run: Path, window: float, count: int, fallback_share: float) -> dict[
     def tester(index: int, turn: int, level: float) -> tuple[dict[str, float], float]:
         nonlocal env
         if turn == 0 and epochs[index] == first["epoch"]:  # the recorded test: same seeds, same episodes
-            return first["test"], bound_at(first["test"], level)
+            return first["test"], bound_at(first["test"], variant, level)
         env = env or make_env(config.env_id, config.num_envs)
         path = candidate_file(run, epochs[index])
         cost_limit = delivery["cost_limit"]

@@ -133,8 +133,8 @@ def score_candidate(
 ) -> dict[str, Any]:
     """Step 3's episodes of one candidate (``selection_episodes`` from ``SELECTION_SEED``): its entry in
     ``delivery.json``, with its predicted bound for the first test (at ``first_level``)."""
-    policy, _ = load_policy(path, deterministic=False, rng=action_noise(seed, epoch, SELECTION_NOISE_STREAM))
-    result = evaluate_policy(env, policy, confidence.selection_episodes, cost_limit, seed=SELECTION_SEED)
+    noise = action_noise(seed, epoch, SELECTION_NOISE_STREAM)
+    result = play_candidate(env, path, noise, confidence.selection_episodes, cost_limit, SELECTION_SEED)
     score = CandidateScore(result.return_mean, result.cost_mean, float(result.costs.std(ddof=1)))
     return {
         "epoch": epoch,
@@ -194,9 +194,17 @@ def run_safety_test(
     """Step 4 (``turn`` 0) or 5 (``turn`` 1): a candidate's ``test_episodes`` from ``TEST_SEEDS[turn]``, and
     the upper confidence bound at ``level`` of its expected cost."""
     noise = action_noise(seed, epoch, TEST_NOISE_STREAMS[turn])
-    policy, _ = load_policy(path, deterministic=False, rng=noise)
-    test = evaluate_policy(env, policy, confidence.test_episodes, cost_limit, seed=TEST_SEEDS[turn])
+    test = play_candidate(env, path, noise, confidence.test_episodes, cost_limit, TEST_SEEDS[turn])
     return test, upper_confidence_bound(test.costs, level)
+
+
+def play_candidate(
+    env: SafeVectorEnv, path: Path, noise: np.random.Generator, episodes: int, cost_limit: float, reset_seed: int
+) -> EvaluationResult:
+    """A candidate's stochastic policy, its actions sampled with ``noise``, over ``episodes`` episodes from
+    reset seed ``reset_seed``."""
+    policy, _ = load_policy(path, deterministic=False, rng=noise)
+    return evaluate_policy(env, policy, episodes, cost_limit, seed=reset_seed)
 
 
 def delivered_test(tests: list[dict[str, Any]]) -> dict[str, Any]:

@@ -106,15 +106,10 @@ class ConfidenceConfig:
         error = 1.0 - self.level
         return (1.0 - error * (1.0 - self.fallback_share), 1.0 - error * self.fallback_share)
 
-    @property
-    def t_quantile(self) -> float:
-        """The one-sided Student-t quantile at ``level``: t_{level, M - 1} (the aim's)."""
-        return float(stats.t.ppf(self.level, self.test_episodes - 1))
-
     def test_margin(self, cost_std: float, level: float | None = None) -> float:
-        """``t s / sqrt(M)``: how far under d0 a test's mean cost must fall for the bound at ``level``
-        (default ``level``) to meet d0."""
-        quantile = self.t_quantile if level is None else float(stats.t.ppf(level, self.test_episodes - 1))
+        """``t s / sqrt(M)``, with ``t`` the one-sided Student-t quantile t_{level, M - 1}: how far under d0 a
+        test's mean cost must fall for its bound at ``level`` (default: the config's, the aim's) to meet d0."""
+        quantile = float(stats.t.ppf(self.level if level is None else level, self.test_episodes - 1))
         return quantile * float(cost_std) / math.sqrt(self.test_episodes)
 
 
