@@ -195,6 +195,21 @@ def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: P
     assert elapsed < 40 + 45, output  # Ray's start and stop, and one epoch past the deadline
 
 
+def test_sigterm_to_the_sweep_stops_its_running_jobs_cleanly(tmp_path: Path) -> None:
+    # A cluster scheduler's time limit sends SIGTERM; the sweep then stops as on Ctrl-C (ray.init would
+    # otherwise exit at once and leave its jobs unstopped).
+    campaign = write_campaign(tmp_path, steps=1_000_000)
+    runs = campaign.parent / "runs" / "experts" / "toy"
+    process = sweep(campaign, "--jobs", "2", "--only", "experts")
+    wait_for(lambda: all((runs / job / "checkpoint.pt").exists() for job in ("d1-s0", "d1-s1")))
+    process.send_signal(signal.SIGTERM)
+    output = finish(process)
+    assert "stopping: running jobs checkpoint and stop" in output and "sweep: 2 stopped" in output, output
+    for job in ("d1-s0", "d1-s1"):
+        log = (runs / job / "job.log").read_text()
+        assert "stopped by SIGTERM after epoch" in log, log
+
+
 def test_a_two_node_cluster_runs_jobs_on_both_nodes(tmp_path: Path) -> None:
     ray_binary = Path(sys.executable).with_name("ray")
     # Not pytest's deep tmp_path: Ray's socket paths must stay short.

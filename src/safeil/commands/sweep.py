@@ -5,7 +5,8 @@ done, as many side by side as there are workers: a local Ray with ``--jobs`` one
 and stopped by the command, or the cluster at ``--address``. Finished jobs are skipped, partial ones
 resumed from their checkpoint; a failed job is retried once, then reported with the end of its log.
 With ``--budget``, no job starts whose expected duration (from the measured speed of earlier jobs of its
-task) no longer fits, and running jobs checkpoint and stop when it runs out. Ctrl-C stops the same way.
+task) no longer fits, and running jobs checkpoint and stop when it runs out. Ctrl-C or SIGTERM stops the
+same way.
 See docs/sweep.md for the campaign format.
 """
 

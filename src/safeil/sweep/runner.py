@@ -20,6 +20,7 @@ from typing import Any
 
 from rich.console import Console
 
+from safeil.algos.interrupts import stop_on_signals
 from safeil.algos.run_lock import run_directory_lock
 from safeil.sweep.jobs import RUNNING, Roots
 from safeil.sweep.plan import PlannedJob
@@ -94,6 +95,9 @@ def ray_session(options: SweepOptions, runs_root: Path) -> Iterator[Any]:
             logging_level="ERROR",
             _system_config={"worker_niceness": 0},
         )
+    # ray.init makes SIGTERM exit the driver at once, leaving its jobs to die unstopped; a sweep stops on
+    # SIGTERM (a cluster scheduler's time limit) as on Ctrl-C: its running jobs checkpoint and stop.
+    stop_on_signals()
     try:
         yield ray
     finally:
