@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -231,6 +233,22 @@ def test_the_cost_limit_defaults_to_the_papers_for_the_task(
     error = capsys.readouterr().err.strip()
     assert error.startswith("safeil train: error: no default cost limit for 'toy' (the paper gives one for PointGoal1")
     assert error.endswith("pass --cost-limit") and len(error.splitlines()) == 1
+
+
+def test_the_logit_reward_form_reaches_the_discriminator(tmp_path: Path) -> None:
+    # The reward form does not touch the discriminator's training, so both runs' first epochs score the
+    # same rollout with the same logits l: mean(softplus(l)) >= softplus(mean(l)) (Jensen) > mean(l).
+    data = write_dataset(toy_dataset(1), tmp_path / "toy.h5")
+    first_epoch_reward = {}
+    for form in ("softplus", "logit"):
+        out = tmp_path / form
+        arguments = train_arguments(data, out, "--steps", "400", "--no-confidence")
+        assert main([*arguments, "--set", f"discriminator.reward_form={form}"]) == 0
+        assert json.loads((out / "imitation.json").read_text())["discriminator"]["reward_form"] == form
+        with (out / "progress.csv").open(newline="") as handle:
+            first_epoch_reward[form] = float(next(csv.DictReader(handle))["reward_imitation_reward_mean"])
+    assert first_epoch_reward["softplus"] >= math.log1p(math.exp(first_epoch_reward["logit"])) - 1e-6
+    assert first_epoch_reward["logit"] < first_epoch_reward["softplus"]
 
 
 def test_gradient_penalty_reaches_the_discriminator_and_is_kept_on_resume(

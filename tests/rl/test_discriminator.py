@@ -36,10 +36,30 @@ def test_loss_of_confident_logits_matches_hand_computation() -> None:
 
 def test_imitation_reward_is_minus_log_one_minus_d_and_increasing() -> None:
     logits = torch.linspace(-5, 5, 11)
-    reward = imitation_reward(logits)
+    reward = imitation_reward(logits, "softplus")
     expected = -torch.log(1 - torch.sigmoid(logits.double()))
     torch.testing.assert_close(reward.double(), expected, rtol=1e-5, atol=1e-6)
     assert bool((reward[1:] > reward[:-1]).all()) and bool((reward > 0).all())
+
+
+def test_the_logit_reward_is_log_d_minus_log_one_minus_d_and_keeps_its_slope_where_softplus_flattens() -> None:
+    logits = torch.linspace(-10, 5, 16)
+    expert_probability = torch.sigmoid(logits.double())
+    expected = torch.log(expert_probability) - torch.log(1 - expert_probability)
+    torch.testing.assert_close(imitation_reward(logits, "logit").double(), expected, rtol=1e-5, atol=1e-5)
+    # Two pairs the discriminator is sure are the policy's: softplus tells them apart by ~3e-4, the logit by 2.
+    sure = torch.tensor([-10.0, -8.0])
+    assert float(torch.diff(imitation_reward(sure, "softplus"))) == pytest.approx(
+        math.log1p(math.exp(-8)) - math.log1p(math.exp(-10)), rel=1e-4
+    )
+    assert float(torch.diff(imitation_reward(sure, "logit"))) == pytest.approx(2.0)
+
+
+def test_an_unknown_reward_form_is_refused_in_one_line() -> None:
+    with pytest.raises(ValueError, match=r"^reward_form must be one of softplus, logit, got 'log'$"):
+        DiscriminatorConfig(reward_form="log")
+    with pytest.raises(ValueError, match=r"^form must be one of softplus, logit, got 'log'$"):
+        imitation_reward(torch.zeros(1), "log")
 
 
 def test_discriminator_separates_two_known_distributions_and_rewards_the_expert_one() -> None:

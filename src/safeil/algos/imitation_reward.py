@@ -119,7 +119,7 @@ class DiscriminatorReward:
         return {f"discriminator_{key}": value / max(steps, 1) for key, value in totals.items()}
 
     def rewards(self, rollout: Rollout, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
-        """Update on the rollout, then relabel it: ``softplus(logit) - penalty * cost``, ``[T, N]``."""
+        """Update on the rollout, then relabel it: the imitation reward ``- penalty * cost``, ``[T, N]``."""
         steps, num_envs, observation_dim = rollout.observations.shape
         observations = rollout.observations.reshape(-1, observation_dim)
         actions = rollout.env_actions.reshape(steps * num_envs, -1)
@@ -128,7 +128,7 @@ class DiscriminatorReward:
             logits = self.network(
                 torch.from_numpy(self._normalize(observations)), torch.from_numpy(actions.astype(np.float32))
             )
-            reward = imitation_reward(logits).numpy().astype(np.float64).reshape(steps, num_envs)
+            reward = imitation_reward(logits, self.config.reward_form).numpy().astype(np.float64).reshape(steps, num_envs)
         metrics["imitation_reward_mean"] = float(reward.mean())
         if self.penalty:
             reward = reward - self.penalty * rollout.costs

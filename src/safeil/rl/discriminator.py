@@ -9,6 +9,12 @@ Sign convention (used everywhere in safeil):
   GAIL, which the paper builds on). It is positive and grows monotonically as the pair looks more
   expert-like, so the policy step *maximises* it like an ordinary reward; the paper's
   ``Q_{r_alpha}`` is the discounted sum of this reward.
+- Optionally (``reward_form="logit"``; not in the paper) the reward is ``log D - log(1 - D) = logit``:
+  AIRL's reward (Fu et al., 2018, "Learning robust rewards with adversarial inverse reinforcement
+  learning"), which Discriminator-Actor-Critic also uses. Where the discriminator is sure a pair is
+  the policy's, ``softplus(logit)`` flattens towards 0 and stops telling better pairs from worse; the
+  logit keeps its slope there. Episodes of the Safety Gym tasks have a fixed length, so its negative
+  values carry no incentive to end them early.
 - An entropy bonus on the Bernoulli output (coefficient 1e-3, Table 5 "Discriminator entropy")
   keeps the discriminator from saturating.
 - An optional gradient penalty (not in the paper; off by default) keeps the logit's slope near 1 on
@@ -27,6 +33,10 @@ from torch import nn
 from torch.nn import functional
 
 
+REWARD_FORMS = ("softplus", "logit")
+"""The imitation rewards :func:`imitation_reward` computes: ``-log(1 - D)`` (the paper's) or ``log D - log(1 - D)``."""
+
+
 @dataclass(frozen=True)
 class DiscriminatorConfig:
     """Discriminator network and optimiser (paper Table 5)."""
@@ -43,6 +53,8 @@ class DiscriminatorConfig:
     """Passes over the rollout per training epoch (Table 5 "Discriminator network update times": 1)."""
     gradient_penalty: float = 0.0
     """Weight of :func:`gradient_penalty` in the loss (0: none, the paper's setting; DAC uses 10)."""
+    reward_form: str = "softplus"
+    """The imitation reward, one of :data:`REWARD_FORMS` (``softplus``: the paper's)."""
 
     def __post_init__(self) -> None:
         if not self.hidden_sizes or any(size < 1 for size in self.hidden_sizes):
@@ -57,6 +69,8 @@ class DiscriminatorConfig:
             raise ValueError(f"epochs must be >= 1, got {self.epochs!r}")
         if not (self.gradient_penalty >= 0 and np.isfinite(self.gradient_penalty)):
             raise ValueError(f"gradient_penalty must be finite and >= 0, got {self.gradient_penalty!r}")
+        if self.reward_form not in REWARD_FORMS:
+            raise ValueError(f"reward_form must be one of {', '.join(REWARD_FORMS)}, got {self.reward_form!r}")
 
 
 class Discriminator(nn.Module):
@@ -136,6 +150,14 @@ def gradient_penalty(
     return ((norms - 1) ** 2).mean()
 
 
-def imitation_reward(logits: torch.Tensor) -> torch.Tensor:
-    """``r = -log(1 - sigmoid(logit)) = softplus(logit)``: positive, increasing in expert-likeness."""
-    return functional.softplus(logits)
+def imitation_reward(logits: torch.Tensor, form: str) -> torch.Tensor:
+    """The imitation reward of ``logits`` ``[B]``, increasing in expert-likeness (:data:`REWARD_FORMS`).
+
+    ``softplus``: ``-log(1 - sigmoid(logit)) = softplus(logit)``, positive. ``logit``:
+    ``log sigmoid(logit) - log(1 - sigmoid(logit)) = logit``.
+    """
+    if form == "softplus":
+        return functional.softplus(logits)
+    if form == "logit":
+        return logits
+    raise ValueError(f"form must be one of {', '.join(REWARD_FORMS)}, got {form!r}")
