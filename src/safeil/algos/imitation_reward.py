@@ -128,7 +128,8 @@ class DiscriminatorReward:
             logits = self.network(
                 torch.from_numpy(self._normalize(observations)), torch.from_numpy(actions.astype(np.float32))
             )
-            reward = imitation_reward(logits, self.config.reward_form).numpy().astype(np.float64).reshape(steps, num_envs)
+            reward = imitation_reward(logits, self.config.reward_form).numpy().astype(np.float64)
+        reward = reward.reshape(steps, num_envs)
         metrics["imitation_reward_mean"] = float(reward.mean())
         if self.penalty:
             reward = reward - self.penalty * rollout.costs

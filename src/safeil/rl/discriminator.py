@@ -32,7 +32,6 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-
 REWARD_FORMS = ("softplus", "logit")
 """The imitation rewards :func:`imitation_reward` computes: ``-log(1 - D)`` (the paper's) or ``log D - log(1 - D)``."""
 
