@@ -119,7 +119,7 @@ class DiscriminatorReward:
         return {f"discriminator_{key}": value / max(steps, 1) for key, value in totals.items()}
 
     def rewards(self, rollout: Rollout, rng: np.random.Generator) -> tuple[np.ndarray, dict[str, float]]:
-        """Update on the rollout, then relabel it: the imitation reward ``- penalty * cost``, ``[T, N]``."""
+        """Update on the rollout, then relabel it: the imitation reward minus ``penalty * cost``, ``[T, N]``."""
         steps, num_envs, observation_dim = rollout.observations.shape
         observations = rollout.observations.reshape(-1, observation_dim)
         actions = rollout.env_actions.reshape(steps * num_envs, -1)
