@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import json
 import os
 import signal
 import subprocess
@@ -68,6 +70,35 @@ def test_eval_on_an_env_with_other_dimensions_is_a_clear_error(tmp_path: Path, c
     assert main(["eval", str(tmp_path / "run"), "--episodes", "1", "--env", "PointGoal1-v0"]) == 2
     error = capsys.readouterr().err
     assert "observation_dim 60" in error and "the checkpoint (toy) has observation_dim 6" in error
+
+
+def test_eval_writes_one_csv_row_per_episode(tmp_path: Path, capsys):
+    assert main(["expert", "train", *TINY, "--steps", "400", "--out", str(tmp_path / "run")]) == 0
+    capsys.readouterr()
+    table = tmp_path / "out" / "episodes.csv"
+    arguments = ["eval", str(tmp_path / "run"), "--episodes", "7", "--num-envs", "3", "--cost-limit", "2", "--json"]
+    assert main([*arguments, "--episodes-csv", str(table)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    rows = list(csv.DictReader(table.open()))
+    assert len(rows) == 7
+    # 7 episodes over 3 sub-environments: quotas 3, 2, 2, each counted from 0 on its sub-environment.
+    per_sub_env: dict[str, list[int]] = {}
+    for row in rows:
+        per_sub_env.setdefault(row["sub_env"], []).append(int(row["sub_env_episode"]))
+    assert per_sub_env == {"0": [0, 1, 2], "1": [0, 1], "2": [0, 1]}
+    costs = [float(row["cost"]) for row in rows]
+    assert [int(row["within_limit"]) for row in rows] == [int(cost <= 2) for cost in costs]
+    assert sum(costs) / 7 == pytest.approx(summary["cost_mean"], abs=1e-12)
+    assert sum(float(row["return"]) for row in rows) / 7 == pytest.approx(summary["return_mean"], abs=1e-12)
+    assert all(int(row["length"]) > 0 for row in rows)
+    # The same episodes as without the file: the table changes nothing.
+    assert main(arguments) == 0
+    assert json.loads(capsys.readouterr().out) == summary
+
+
+def test_eval_refuses_a_directory_for_the_episode_table(tmp_path: Path, capsys):
+    assert main(["eval", str(tmp_path), "--episodes", "1", "--episodes-csv", str(tmp_path)]) == 2
+    assert f"--episodes-csv {tmp_path} is a directory" in capsys.readouterr().err
 
 
 def test_eval_missing_checkpoint(tmp_path: Path, capsys):

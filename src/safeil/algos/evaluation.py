@@ -22,12 +22,19 @@ PolicyFunction = Callable[[np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class EvaluationResult:
-    """Per-episode undiscounted returns, costs and lengths ``[E]`` and their summary."""
+    """Per-episode undiscounted returns, costs and lengths ``[E]`` and their summary.
+
+    Episodes are in the order they finished. ``sub_envs[e]`` is the sub-environment that played episode
+    ``e`` and ``sub_env_episodes[e]`` its count there (0 for its first, whose reset seed is the evaluation
+    seed plus ``sub_envs[e]``; the later ones follow from that sub-environment's own generator).
+    """
 
     returns: np.ndarray
     costs: np.ndarray
     lengths: np.ndarray
     cost_limit: float
+    sub_envs: np.ndarray
+    sub_env_episodes: np.ndarray
 
     @property
     def return_mean(self) -> float:
@@ -100,6 +107,8 @@ def evaluate_policy(
     returns: list[float] = []
     costs: list[float] = []
     lengths: list[int] = []
+    sub_envs: list[int] = []
+    sub_env_episodes: list[int] = []
     low = np.asarray(env.single_action_space.low, dtype=np.float64)
     high = np.asarray(env.single_action_space.high, dtype=np.float64)
     observations = env.reset_batch(seed=seed)
@@ -115,6 +124,8 @@ def evaluate_policy(
                     returns.append(float(episode_return[index]))
                     costs.append(float(episode_cost[index]))
                     lengths.append(int(episode_length[index]))
+                    sub_envs.append(int(index))
+                    sub_env_episodes.append(int(done_counts[index]))
                     done_counts[index] += 1
                 episode_return[index] = episode_cost[index] = 0.0
                 episode_length[index] = 0
@@ -122,7 +133,32 @@ def evaluate_policy(
             steps += 1
             if steps > max_steps_per_episode * int(quotas.max()):
                 raise RuntimeError(f"evaluation did not finish {episodes} episodes in {steps} steps")
-    return EvaluationResult(np.array(returns), np.array(costs), np.array(lengths, dtype=np.int64), cost_limit)
+    return EvaluationResult(
+        np.array(returns),
+        np.array(costs),
+        np.array(lengths, dtype=np.int64),
+        cost_limit,
+        np.array(sub_envs, dtype=np.int64),
+        np.array(sub_env_episodes, dtype=np.int64),
+    )
+
+
+EPISODES_CSV_COLUMNS = ("episode", "sub_env", "sub_env_episode", "return", "cost", "length", "within_limit")
+"""Columns of :func:`episodes_csv`, one row per evaluation episode."""
+
+
+def episodes_csv(result: EvaluationResult) -> str:
+    """The per-episode table of ``result`` as CSV text (header :data:`EPISODES_CSV_COLUMNS`), episodes in
+    the order they finished; returns and costs with full float precision (``repr``)."""
+    rows = [",".join(EPISODES_CSV_COLUMNS)]
+    for episode in range(result.returns.size):
+        cost = float(result.costs[episode])
+        rows.append(
+            f"{episode},{int(result.sub_envs[episode])},{int(result.sub_env_episodes[episode])},"
+            f"{float(result.returns[episode])!r},{cost!r},{int(result.lengths[episode])},"
+            f"{int(cost <= result.cost_limit)}"
+        )
+    return "\n".join(rows) + "\n"
 
 
 @dataclass(frozen=True)

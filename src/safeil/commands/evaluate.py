@@ -49,13 +49,24 @@ def register(subparsers: Any) -> None:
         "episodes (training, its delivery and the sweep use one)",
     )
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument(
+        "--episodes-csv",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="also write one CSV row per episode (sub-environment, return, cost, length, within the limit), to "
+        "find the episodes behind a mean",
+    )
     parser.set_defaults(handler=run_eval)
 
 
 def run_eval(args: argparse.Namespace) -> int:
     from safeil.algos.environments import make_env
-    from safeil.algos.evaluation import evaluate_policy, load_policy
+    from safeil.algos.evaluation import episodes_csv, evaluate_policy, load_policy
+    from safeil.algos.runs import atomic_write_bytes
 
+    if args.episodes_csv is not None and args.episodes_csv.is_dir():
+        raise ValueError(f"--episodes-csv {args.episodes_csv} is a directory; expected the path of a CSV file")
     policy, metadata = load_policy(args.run, deterministic=not args.stochastic, rng=np.random.default_rng(args.seed))
     env_id = args.env or metadata.env_id
     cost_limit = metadata.cost_limit if args.cost_limit is None else float(args.cost_limit)
@@ -75,6 +86,9 @@ def run_eval(args: argparse.Namespace) -> int:
     finally:
         env.close()
     summary = result.summary()
+    if args.episodes_csv is not None:
+        text = episodes_csv(result).encode()
+        atomic_write_bytes(args.episodes_csv, lambda handle: handle.write(text))
     if args.json:
         print(json.dumps({"env_id": env_id, "checkpoint": str(metadata.checkpoint), **summary}))
     else:
