@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,9 +26,9 @@ PolicyFunction = Callable[[np.ndarray], np.ndarray]
 class EvaluationResult:
     """Per-episode undiscounted returns, costs and lengths ``[E]`` and their summary.
 
-    Episodes are in the order they finished. ``sub_envs[e]`` is the sub-environment that played episode
-    ``e`` and ``sub_env_episodes[e]`` its count there (0 for its first, whose reset seed is the evaluation
-    seed plus ``sub_envs[e]``; the later ones follow from that sub-environment's own generator).
+    Episodes are in the order they finished; ``sub_envs[e]`` is the sub-environment that played episode
+    ``e`` (the first episode of sub-environment ``i`` has the evaluation seed plus ``i`` as its reset seed,
+    the later ones follow from that sub-environment's own generator).
     """
 
     returns: np.ndarray
@@ -34,7 +36,6 @@ class EvaluationResult:
     lengths: np.ndarray
     cost_limit: float
     sub_envs: np.ndarray
-    sub_env_episodes: np.ndarray
 
     @property
     def return_mean(self) -> float:
@@ -108,7 +109,6 @@ def evaluate_policy(
     costs: list[float] = []
     lengths: list[int] = []
     sub_envs: list[int] = []
-    sub_env_episodes: list[int] = []
     low = np.asarray(env.single_action_space.low, dtype=np.float64)
     high = np.asarray(env.single_action_space.high, dtype=np.float64)
     observations = env.reset_batch(seed=seed)
@@ -125,7 +125,6 @@ def evaluate_policy(
                     costs.append(float(episode_cost[index]))
                     lengths.append(int(episode_length[index]))
                     sub_envs.append(int(index))
-                    sub_env_episodes.append(int(done_counts[index]))
                     done_counts[index] += 1
                 episode_return[index] = episode_cost[index] = 0.0
                 episode_length[index] = 0
@@ -139,7 +138,6 @@ def evaluate_policy(
         np.array(lengths, dtype=np.int64),
         cost_limit,
         np.array(sub_envs, dtype=np.int64),
-        np.array(sub_env_episodes, dtype=np.int64),
     )
 
 
@@ -149,16 +147,26 @@ EPISODES_CSV_COLUMNS = ("episode", "sub_env", "sub_env_episode", "return", "cost
 
 def episodes_csv(result: EvaluationResult) -> str:
     """The per-episode table of ``result`` as CSV text (header :data:`EPISODES_CSV_COLUMNS`), episodes in
-    the order they finished; returns and costs with full float precision (``repr``)."""
-    rows = [",".join(EPISODES_CSV_COLUMNS)]
-    for episode in range(result.returns.size):
-        cost = float(result.costs[episode])
-        rows.append(
-            f"{episode},{int(result.sub_envs[episode])},{int(result.sub_env_episodes[episode])},"
-            f"{float(result.returns[episode])!r},{cost!r},{int(result.lengths[episode])},"
-            f"{int(cost <= result.cost_limit)}"
+    the order they finished; ``sub_env_episode`` counts each sub-environment's episodes from 0, and
+    returns and costs keep full float precision."""
+    text = io.StringIO(newline="")
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(EPISODES_CSV_COLUMNS)
+    counts: dict[int, int] = {}
+    for episode, (sub_env, episode_return, cost, length) in enumerate(
+        zip(
+            result.sub_envs.tolist(),
+            result.returns.tolist(),
+            result.costs.tolist(),
+            result.lengths.tolist(),
+            strict=True,
         )
-    return "\n".join(rows) + "\n"
+    ):
+        writer.writerow(
+            [episode, sub_env, counts.get(sub_env, 0), episode_return, cost, length, int(cost <= result.cost_limit)]
+        )
+        counts[sub_env] = counts.get(sub_env, 0) + 1
+    return text.getvalue()
 
 
 @dataclass(frozen=True)
