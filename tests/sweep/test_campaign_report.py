@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from safeil.cli import main
-from safeil.commands._campaign_report import paper_comparison
+from safeil.commands._campaign_report import held_out_comparison, paper_comparison
 from safeil.report.runs import Run
 
 
@@ -193,3 +193,51 @@ def test_a_grid_over_tasks_with_one_limit_each_gets_no_cost_limit_sweep(tmp_path
     assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out")]) == 0
     assert [path.name for path in (tmp_path / "out" / "table1").glob("*_curves.png")] != []
     assert not list((tmp_path / "out" / "table1").glob("*sweep*"))
+
+
+def _held_out(cost: float, returns: float, within: float) -> dict:
+    return {"env_id": "PointGoal1-v0", "cost_limit": 25.0, "episodes": 100, "cost_mean": cost,
+            "return_mean": returns, "fraction_within_limit": within}  # fmt: skip
+
+
+def test_the_held_out_comparison_puts_the_paper_and_its_side_of_d0_beside_each_recipe() -> None:
+    trained = [{"cost_rate": 0.02, "delivery": {"certified": True}},
+               {"cost_rate": 0.04, "delivery": {"certified": False}}]  # fmt: skip
+    evaluated = {
+        "gail-paper": [(_held_out(20.0, 18.0, 0.9), None)],
+        "lgail": [(_held_out(20.0, 14.0, 0.7), trained[0]), (_held_out(26.0, 16.0, 0.5), trained[1])],
+    }
+    table = held_out_comparison("PointGoal1-v0", 25.0, evaluated)
+    assert table is not None
+    rows = [line for line in table.splitlines() if line.startswith("| LGAIL") or line.startswith("| GAIL")]
+    # LGAIL first (the paper's order): Cost (20 + 26) / 2 = 23.0 against 22.5, both within d0 = 25; Return
+    # (14 + 16) / 2 = 15.00 against 10.1; Cost Rate (0.02 + 0.04) / 2 from the trained runs; within (0.7 + 0.5) / 2.
+    assert rows[0] == ("| LGAIL | 2 | 100 | 23.0 | 22.5 | +0.5 | 15.00 | 10.1 | +4.90 | 0.030 | 0.026 | 60% | "
+                       "1 of 2 | within / within |")  # fmt: skip
+    # The paper's GAIL (86.5) is above d0 and this one (20.0) within: the disagreement is marked and explained.
+    assert rows[1] == ("| GAIL (paper's setting) | 1 | 100 | 20.0 | 86.5 | -66.5 | 18.00 | 7.7 | +10.30 | — | 0.100 | "
+                       "90% | — | within / above ‡ |")  # fmt: skip
+    assert "‡ safeil's cost and the paper's fall on different sides of d0." in table
+    assert held_out_comparison("PointGoal1-v0", 10.0, evaluated) is None  # the paper has no such row
+
+
+def test_an_evaluation_grid_of_imitation_runs_reads_their_training_records(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.PointGoal1-v0]\ncost_limit = 25\n'
+        '[grids.table]\ncommand = "train"\nmatrix = { task = ["PointGoal1-v0"], algo = ["gail"], seed = [0] }\n'
+        '[grids.table-eval]\ncommand = "eval"\nmatrix = { task = ["PointGoal1-v0"], algo = ["gail"], seed = [0] }\n'
+        'inputs = { run = "table" }\n'
+    )
+    records = tmp_path / "records"
+    for directory, evaluation in (("table/PointGoal1-v0/gail-d25-s0", {"cost_mean": 30.0, "cost_rate": 0.05}),
+                                  ("table-eval/PointGoal1-v0/gail-s0", _held_out(40.0, 19.0, 0.4))):  # fmt: skip
+        (records / directory).mkdir(parents=True)
+        (records / directory / "job.json").write_text("{}")
+        (records / directory / "evaluation.json").write_text(json.dumps(evaluation))
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out"), "--only", "table-eval"]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    assert "#### PointGoal1-v0 (d0 = 25), held out, against the paper" in text
+    # The held-out cost (40.0, not the training run's 30.0) beside the paper's 86.5; the Cost Rate is the run's.
+    row = "| GAIL | 1 | 100 | 40.0 † | 86.5 | -46.5 | 19.00 | 7.7 | +11.30 | 0.050 | 0.100 | 40% | — | above / above |"
+    assert row in text

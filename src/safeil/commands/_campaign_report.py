@@ -1,6 +1,7 @@
 """``safeil report CAMPAIGN.toml``: every table and figure of a campaign's finished records, in one
 ``README.md`` that puts each training grid's results beside the paper's (Tables 1 and 7) with the
-difference, the held-out evaluations per grid, and the jobs still missing (never dropped silently).
+difference, the held-out evaluations per grid (of imitation runs: in the same form, with the side of d0
+each algorithm ends on, safeil's and the paper's), and the jobs still missing (never dropped silently).
 
 A dataset grid is put beside Table 8 (safe, unsafe and mixed cost and return), an evaluation of experts
 beside Table 9. A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve
@@ -12,12 +13,14 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from safeil.algos.imitation_recipes import PAPER_SUFFIX
 from safeil.algos.runs import EVALUATION_FILE
 from safeil.report.by_parameter import parameter_markdown_table, plot_by_parameter, summarize_by_parameter
-from safeil.report.labels import algorithm_label, ordered_algorithms
+from safeil.report.labels import PAPER_ORDER, algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
 from safeil.sweep.campaign import Campaign, CampaignError, InputReference, Job, load_campaign
@@ -74,6 +77,100 @@ def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str
 
 def _paper_source(env_id: str) -> str:
     return "Table 7 (3 seeds)" if env_id.startswith("Doggo") else "Table 1 (5 seeds)"
+
+
+HeldOut = tuple[Mapping[str, Any], Mapping[str, Any] | None]
+"""A held-out evaluation and the evaluated run's own (``evaluation.json`` both), or ``None`` without one."""
+
+
+def _side(cost: float, cost_limit: float) -> str:
+    return "within" if cost <= cost_limit else "above"
+
+
+def held_out_comparison(env_id: str, cost_limit: float, evaluated: Mapping[str, Sequence[HeldOut]]) -> str | None:
+    """Table 1/7 from held-out evaluations: per recipe (``lgail``, ``gail-paper``, ...), the mean over its
+    seeds of the held-out Cost and Return beside the paper's, the trained runs' Cost Rate, the fraction of
+    held-out episodes within d0, the deliveries certified, and on which side of d0 safeil's and the
+    paper's cost fall (the paper's ordering on safety, per algorithm); ``None`` where the paper has no row.
+
+    Args:
+        env_id: the task.
+        cost_limit: its d0.
+        evaluated: recipe name -> one ``(held-out evaluation, the trained run's own evaluation or None)``
+            per seed, as ``evaluation.json`` holds them.
+    """
+    paper = PAPER_RESULTS.get((env_id, float(cost_limit)))
+    if paper is None:
+        return None
+    lines = [
+        f"#### {env_id} (d0 = {cost_limit:g}), held out, against the paper",
+        "",
+        "| recipe | seeds | episodes | Cost | paper | diff | Return | paper | diff | Cost Rate | paper | within d0 "
+        "| certified | side of d0: safeil / paper |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    disagreements = 0
+    for recipe in sorted(evaluated, key=_recipe_order):
+        base = recipe.removesuffix(PAPER_SUFFIX)
+        cell = paper.get(base)
+        if cell is None:
+            continue
+        held_out = [pair[0] for pair in evaluated[recipe]]
+        trained = [pair[1] for pair in evaluated[recipe] if pair[1] is not None]
+        cost = float(np.mean([float(evaluation["cost_mean"]) for evaluation in held_out]))
+        returns = float(np.mean([float(evaluation["return_mean"]) for evaluation in held_out]))
+        within = float(np.mean([float(evaluation["fraction_within_limit"]) for evaluation in held_out]))
+        rates = [float(evaluation["cost_rate"]) for evaluation in trained if "cost_rate" in evaluation]
+        deliveries = [evaluation["delivery"] for evaluation in trained if "delivery" in evaluation]
+        certified = sum(bool(delivery["certified"]) for delivery in deliveries)
+        sides = (_side(cost, cost_limit), _side(cell[0], cost_limit))
+        disagree = " ‡" if sides[0] != sides[1] else ""
+        disagreements += bool(disagree)
+        episodes = sorted({int(evaluation["episodes"]) for evaluation in held_out})
+        lines.append(
+            f"| {_recipe_label(recipe)} | {len(held_out)} | {'/'.join(map(str, episodes))} | "
+            f"{cost:.1f}{' †' if cost > cost_limit else ''} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
+            f"{returns:.2f} | {cell[3]:.1f} | {returns - cell[3]:+.2f} | "
+            f"{f'{np.mean(rates):.3f}' if rates else '—'} | {cell[2]:.3f} | {100 * within:.0f}% | "
+            f"{f'{certified} of {len(deliveries)}' if deliveries else '—'} | {sides[0]} / {sides[1]}{disagree} |"
+        )
+    disagreement = " ‡ safeil's cost and the paper's fall on different sides of d0." if disagreements else ""
+    lines += [
+        "",
+        f"† Cost above d0.{disagreement} Cost, Return and within d0: the held-out episodes, mean over seeds; "
+        f"Cost Rate and certified: the trained runs. Paper: {_paper_source(env_id)}, in the paper's setting.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _recipe_order(recipe: str) -> tuple[int, str]:
+    base = recipe.removesuffix(PAPER_SUFFIX)
+    return (PAPER_ORDER.index(base) if base in PAPER_ORDER else len(PAPER_ORDER), recipe)
+
+
+def _recipe_label(recipe: str) -> str:
+    base = recipe.removesuffix(PAPER_SUFFIX)
+    return f"{algorithm_label(base)} (paper's setting)" if base != recipe else algorithm_label(base)
+
+
+def held_out_sections(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> list[str]:
+    """:func:`held_out_comparison` for each task and d0 of an ``eval`` grid over imitation runs."""
+    by_record = {campaign.records_root / job.directory: job for job in jobs}
+    grouped: dict[tuple[str, float], dict[str, list[HeldOut]]] = {}
+    for record in records:
+        job = by_record[record]
+        held_out = json.loads((record / EVALUATION_FILE).read_text())
+        trained_files = [campaign.records_root / directory / EVALUATION_FILE for directory in job.inputs.get("run", ())]
+        trained = json.loads(trained_files[0].read_text()) if trained_files and trained_files[0].is_file() else None
+        limit = held_out.get("cost_limit", job.parameter_map.get("cost_limit"))
+        if not isinstance(limit, int | float):  # an evaluation without a limit has no side of d0
+            continue
+        key = (str(held_out.get("env_id", job.parameter_map["task"])), float(limit))
+        recipe = str(job.parameter_map.get("algo", "expert"))
+        grouped.setdefault(key, {}).setdefault(recipe, []).append((held_out, trained))
+    tables = [held_out_comparison(env_id, limit, evaluated) for (env_id, limit), evaluated in sorted(grouped.items())]
+    return [table for table in tables if table]
 
 
 def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> str:
@@ -304,7 +401,7 @@ def write_campaign_report(
         elif grid.command.name == "eval" and records and _evaluates_experts(campaign, grid.inputs):
             sections.append(experts_table(campaign, jobs, records))
         elif grid.command.name == "eval" and records:
-            sections.append(evaluation_table(campaign, jobs, records))
+            sections += [*held_out_sections(campaign, jobs, records), evaluation_table(campaign, jobs, records)]
         elif grid.command.name in ("data build", "data select", "data collect", "data merge") and records:
             sections.append(data_table(campaign, jobs, records))
         elif grid.command.name == "expert train" and records:
