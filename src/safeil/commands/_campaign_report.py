@@ -191,7 +191,7 @@ def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[
         within = np.mean([float(evaluation["fraction_within_limit"]) for evaluation in evaluations])
         episodes = int(evaluations[0]["episodes"])
         lines.append(
-            f"| {task} | {algorithm_label(algorithm)} | {len(evaluations)} | {episodes} | "
+            f"| {task} | {_recipe_label(algorithm)} | {len(evaluations)} | {episodes} | "
             f"{costs.mean():.1f} ± {costs.std():.1f} | {returns.mean():.2f} ± {returns.std():.2f} | "
             f"{100 * within:.0f}% |"
         )
