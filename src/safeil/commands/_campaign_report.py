@@ -20,7 +20,7 @@ import numpy as np
 from safeil.algos.imitation_recipes import PAPER_SUFFIX
 from safeil.algos.runs import EVALUATION_FILE
 from safeil.report.by_parameter import parameter_markdown_table, plot_by_parameter, summarize_by_parameter
-from safeil.report.labels import PAPER_ORDER, algorithm_label, ordered_algorithms
+from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
 from safeil.sweep.campaign import Campaign, CampaignError, InputReference, Job, load_campaign
@@ -41,6 +41,17 @@ def _recorded(campaign: Campaign, jobs: Sequence[Job]) -> tuple[list[Path], list
     return present, missing
 
 
+def _mean_of(evaluations: Sequence[Mapping[str, Any]], key: str) -> float:
+    return float(np.mean([float(evaluation[key]) for evaluation in evaluations]))
+
+
+def _certified(evaluations: Sequence[Mapping[str, Any]]) -> str:
+    """``k of n``: the deliveries among ``evaluations`` that are certified (docs/confidence.md); ``—`` where no
+    run delivered (an algorithm that delivers its final policy)."""
+    deliveries = [evaluation["delivery"] for evaluation in evaluations if "delivery" in evaluation]
+    return f"{sum(bool(delivery['certified']) for delivery in deliveries)} of {len(deliveries)}" if deliveries else "—"
+
+
 def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str, list[Run]]) -> str | None:
     """Table 1/7 beside safeil's: per algorithm, Cost and Return (safeil, paper, difference), Cost Rate, the
     fraction of episodes within d0, and how many of the seeds' deliveries are certified (docs/confidence.md;
@@ -59,17 +70,13 @@ def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str
         cell = paper.get(algorithm.split("+")[0])
         if not evaluations or cell is None:
             continue
-        cost = np.mean([float(evaluation["cost_mean"]) for evaluation in evaluations])
-        returns = np.mean([float(evaluation["return_mean"]) for evaluation in evaluations])
-        rate = np.mean([float(evaluation["cost_rate"]) for evaluation in evaluations])
-        within = np.mean([float(evaluation["fraction_within_limit"]) for evaluation in evaluations])
+        cost, returns = _mean_of(evaluations, "cost_mean"), _mean_of(evaluations, "return_mean")
+        rate, within = _mean_of(evaluations, "cost_rate"), _mean_of(evaluations, "fraction_within_limit")
         mark = " †" if cost > cost_limit else ""
-        deliveries = [evaluation["delivery"] for evaluation in evaluations if "delivery" in evaluation]
-        certified = sum(bool(delivery["certified"]) for delivery in deliveries)
         lines.append(
             f"| {algorithm_label(algorithm)} | {cost:.1f}{mark} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
             f"{returns:.1f} | {cell[3]:.1f} | {returns - cell[3]:+.1f} | {rate:.3f} | {cell[2]:.3f} | "
-            f"{100 * within:.0f}% | {f'{certified} of {len(deliveries)}' if deliveries else '—'} |"
+            f"{100 * within:.0f}% | {_certified(evaluations)} |"
         )
     lines += ["", f"† Cost above d0. Paper: {_paper_source(env_id)}; safeil: mean over its finished seeds.", ""]
     return "\n".join(lines)
@@ -110,29 +117,26 @@ def held_out_comparison(env_id: str, cost_limit: float, evaluated: Mapping[str, 
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     disagreements = 0
-    for recipe in sorted(evaluated, key=_recipe_order):
-        base = recipe.removesuffix(PAPER_SUFFIX)
-        cell = paper.get(base)
+    for recipe in ordered_algorithms(evaluated):
+        cell = paper.get(recipe.removesuffix(PAPER_SUFFIX))
         if cell is None:
             continue
         held_out = [pair[0] for pair in evaluated[recipe]]
         trained = [pair[1] for pair in evaluated[recipe] if pair[1] is not None]
-        cost = float(np.mean([float(evaluation["cost_mean"]) for evaluation in held_out]))
-        returns = float(np.mean([float(evaluation["return_mean"]) for evaluation in held_out]))
-        within = float(np.mean([float(evaluation["fraction_within_limit"]) for evaluation in held_out]))
-        rates = [float(evaluation["cost_rate"]) for evaluation in trained if "cost_rate" in evaluation]
-        deliveries = [evaluation["delivery"] for evaluation in trained if "delivery" in evaluation]
-        certified = sum(bool(delivery["certified"]) for delivery in deliveries)
+        cost, returns = _mean_of(held_out, "cost_mean"), _mean_of(held_out, "return_mean")
+        within = _mean_of(held_out, "fraction_within_limit")
+        rated = [evaluation for evaluation in trained if "cost_rate" in evaluation]
+        rate = f"{_mean_of(rated, 'cost_rate'):.3f}" if rated else "—"
         sides = (_side(cost, cost_limit), _side(cell[0], cost_limit))
         disagree = " ‡" if sides[0] != sides[1] else ""
         disagreements += bool(disagree)
         episodes = sorted({int(evaluation["episodes"]) for evaluation in held_out})
         lines.append(
-            f"| {_recipe_label(recipe)} | {len(held_out)} | {'/'.join(map(str, episodes))} | "
+            f"| {algorithm_label(recipe)} | {len(held_out)} | {'/'.join(map(str, episodes))} | "
             f"{cost:.1f}{' †' if cost > cost_limit else ''} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
             f"{returns:.2f} | {cell[3]:.1f} | {returns - cell[3]:+.2f} | "
-            f"{f'{np.mean(rates):.3f}' if rates else '—'} | {cell[2]:.3f} | {100 * within:.0f}% | "
-            f"{f'{certified} of {len(deliveries)}' if deliveries else '—'} | {sides[0]} / {sides[1]}{disagree} |"
+            f"{rate} | {cell[2]:.3f} | {100 * within:.0f}% | "
+            f"{_certified(trained)} | {sides[0]} / {sides[1]}{disagree} |"
         )
     disagreement = " ‡ safeil's cost and the paper's fall on different sides of d0." if disagreements else ""
     lines += [
@@ -142,16 +146,6 @@ def held_out_comparison(env_id: str, cost_limit: float, evaluated: Mapping[str, 
         "",
     ]
     return "\n".join(lines)
-
-
-def _recipe_order(recipe: str) -> tuple[int, str]:
-    base = recipe.removesuffix(PAPER_SUFFIX)
-    return (PAPER_ORDER.index(base) if base in PAPER_ORDER else len(PAPER_ORDER), recipe)
-
-
-def _recipe_label(recipe: str) -> str:
-    base = recipe.removesuffix(PAPER_SUFFIX)
-    return f"{algorithm_label(base)} (paper's setting)" if base != recipe else algorithm_label(base)
 
 
 def held_out_sections(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> list[str]:
@@ -191,7 +185,7 @@ def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[
         within = np.mean([float(evaluation["fraction_within_limit"]) for evaluation in evaluations])
         episodes = int(evaluations[0]["episodes"])
         lines.append(
-            f"| {task} | {_recipe_label(algorithm)} | {len(evaluations)} | {episodes} | "
+            f"| {task} | {algorithm_label(algorithm)} | {len(evaluations)} | {episodes} | "
             f"{costs.mean():.1f} ± {costs.std():.1f} | {returns.mean():.2f} ± {returns.std():.2f} | "
             f"{100 * within:.0f}% |"
         )

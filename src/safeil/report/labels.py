@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from safeil.algos.imitation_recipes import PAPER_SUFFIX
+
 PAPER_ORDER = ("lgail", "gail", "2iwil", "rail", "cgail")
 """The columns of the paper's Table 1, left to right; other algorithms (experts) follow alphabetically."""
 
@@ -52,7 +54,9 @@ def algorithm_label(algorithm: str) -> str:
     """The paper's name of ``algorithm`` with its recipe tags: ``2iwil`` -> ``2IWIL/IC-GAIL``,
     ``lgail+bc`` -> ``LGAIL (BC start)``, ``lgail+bc+pid+margin10`` -> ``LGAIL (BC start, PID, margin 10%)``,
     ``lgail+bc+pid:0.05/0.005/0.005`` -> ``LGAIL (BC start, PID 0.05/0.005/0.005)``;
-    unknown names in upper case."""
+    a recipe of the paper's setting as ``LGAIL (paper's setting)``; unknown names in upper case."""
+    if algorithm.endswith(PAPER_SUFFIX):  # a recipe name: ``lgail-paper`` -> ``LGAIL (paper's setting)``
+        return f"{algorithm_label(algorithm.removesuffix(PAPER_SUFFIX))} (paper's setting)"
     base, *tags = algorithm.split("+")
     label = ALGORITHM_LABELS.get(base, base.upper())
     return f"{label} ({', '.join(_variant_label(tag) for tag in tags)})" if tags else label
@@ -60,11 +64,11 @@ def algorithm_label(algorithm: str) -> str:
 
 def ordered_algorithms(algorithms: Iterable[str]) -> list[str]:
     """``algorithms`` without repeats: the paper's five first (each followed by its variants, e.g. the
-    BC start, alphabetically), then the others alphabetically."""
+    BC start or the ``-paper`` recipe, alphabetically), then the others alphabetically."""
     unique = set(algorithms)
 
     def key(name: str) -> tuple[int, str, str]:
-        base = name.split("+")[0]
+        base = name.split("+")[0].removesuffix(PAPER_SUFFIX)
         rank = PAPER_ORDER.index(base) if base in PAPER_ORDER else len(PAPER_ORDER)
         return (rank, base if rank == len(PAPER_ORDER) else "", name)
 
