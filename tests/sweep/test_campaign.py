@@ -313,3 +313,26 @@ def test_a_runs_record_policy_is_passed_relative_to_the_runs_root(tmp_path: Path
     path = product_path(expert, roots)
     assert path == "../../benchmarks/results/paper/experts/PointGoal1-v0/d25-s0/policy.pt"
     assert (tmp_path / "runs" / "paper" / path).resolve() == (record / "policy.pt").resolve()
+
+
+def test_a_selection_of_seeds_takes_its_expected_duration_from_the_seeds_already_done(  # type: ignore[no-untyped-def]
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    from safeil.cli import main
+
+    monkeypatch.chdir(tmp_path)  # a campaign's runs and records roots are relative to where safeil runs
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n\n[tasks.PointGoal1-v0]\ncost_limit = 25\n\n'
+        '[grids.a]\ncommand = "train"\nmatrix = { task = ["PointGoal1-v0"], algo = ["gail"], seed = [0, 1] }\n'
+        "options = { steps = 3_000_000 }\n"
+    )
+    # Seed 0 is done: 3e6 steps in 3000 s of wall time, so seed 1's 3e6 steps are expected to take 50 min.
+    done = tmp_path / "records" / "a" / "PointGoal1-v0" / "gail-d25-s0"
+    _progress(done, [(3_000_000, 2500.0)])
+    (done / "job.json").write_text(json.dumps({"run": {"elapsed_s": 3000.0}}))
+    assert main(["sweep", str(campaign), "--where", "seed=1", "--dry-run"]) == 0
+    output = capsys.readouterr().out
+    seed_1 = [line for line in output.splitlines() if "gail-d25-s1" in line]
+    assert len(seed_1) == 1 and "50 min" in seed_1[0], output
+    assert "gail-d25-s0" not in output, output  # the selection runs only seed 1

@@ -173,7 +173,8 @@ options = { steps = 400_000, num_envs = 2, steps_per_epoch = 100, hidden_sizes =
 """)  # fmt: skip
     finish(sweep(campaign, "--jobs", "2", "--only", "experts"))
     started = time.time()
-    output = finish(sweep(campaign, "--jobs", "2", "--budget", "1m"))
+    # --only long: the selection leaves the experts out, and their records still measure the task's speed.
+    output = finish(sweep(campaign, "--jobs", "2", "--budget", "1m", "--only", "long"))
     assert "long/toy/d1-s7 not started: expected" in output and "beyond the budget" in output, output
     assert not (campaign.parent / "runs" / "long").exists()
     assert time.time() - started < 60

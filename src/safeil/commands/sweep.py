@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     carry = None if campaign.carry_root is None else campaign.carry_root.resolve()
     roots = Roots(campaign.runs_root.resolve(), campaign.records_root.resolve(), carry)
     console = output_console(highlight=False)
-    planned = plan_jobs(jobs, roots)
+    planned = plan_jobs(jobs, roots, campaign.jobs)
     print_plan(planned, console, every_job=args.dry_run)
     if args.dry_run:
         return 0
@@ -70,6 +70,6 @@ def run(args: argparse.Namespace) -> int:
     options = SweepOptions(
         workers=args.jobs, address=args.address, budget_s=budget, live=not args.no_progress and sys.stdout.isatty()
     )
-    result = run_sweep(planned, roots, options, console)
+    result = run_sweep(planned, campaign.jobs, roots, options, console)
     print_result(result, console)
     return 1 if result.failed else 0

@@ -28,8 +28,12 @@ class PlannedJob:
         return self.state != DONE
 
 
-def plan_jobs(jobs: Sequence[Job], roots: Roots) -> list[PlannedJob]:
-    """Each job's state and expected duration, in the campaign's dependency order."""
+def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -> list[PlannedJob]:
+    """Each job's state and expected duration, in the campaign's dependency order.
+
+    ``jobs`` may be a selection (``--only``, ``--where``) of ``campaign_jobs``; the durations are measured
+    on the whole campaign's runs and records, so a selection of seeds learns from the seeds already done.
+    """
     states = {job.directory: job_state(job, roots) for job in jobs}
     by_directory = {job.directory: job for job in jobs}
     changed = True
@@ -56,7 +60,7 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots) -> list[PlannedJob]:
         expected = (
             None
             if states[job.directory] == DONE
-            else expected_seconds(job, command_line(job, roots, inputs), jobs, roots)
+            else expected_seconds(job, command_line(job, roots, inputs), campaign_jobs, roots)
         )
         planned.append(PlannedJob(job, states[job.directory], expected))
     return planned

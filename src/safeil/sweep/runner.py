@@ -22,6 +22,7 @@ from rich.console import Console
 
 from safeil.algos.interrupts import stop_on_signals
 from safeil.algos.run_lock import run_directory_lock
+from safeil.sweep.campaign import Job
 from safeil.sweep.jobs import RUNNING, Roots
 from safeil.sweep.plan import PlannedJob
 from safeil.sweep.progress import SweepDisplay
@@ -104,8 +105,15 @@ def ray_session(options: SweepOptions, runs_root: Path) -> Iterator[Any]:
         ray.shutdown()
 
 
-def run_sweep(planned: Sequence[PlannedJob], roots: Roots, options: SweepOptions, console: Console) -> SweepResult:
-    """Run the jobs of ``planned`` that are not done; return each one's outcome."""
+def run_sweep(
+    planned: Sequence[PlannedJob],
+    campaign_jobs: Sequence[Job],
+    roots: Roots,
+    options: SweepOptions,
+    console: Console,
+) -> SweepResult:
+    """Run the jobs of ``planned`` that are not done; return each one's outcome. ``campaign_jobs``, of
+    which ``planned`` may be a selection, measure the durations the budget compares (docs/sweep.md)."""
     result = SweepResult()
     for item in planned:
         if item.state == RUNNING:  # held by a live process: left to it, not started twice
@@ -115,13 +123,13 @@ def run_sweep(planned: Sequence[PlannedJob], roots: Roots, options: SweepOptions
     if not to_run:
         return result
     roots.runs.mkdir(parents=True, exist_ok=True)
-    peers = [item.job for item in planned]
     started = time.time()
     deadline = Deadline(
         at=None if options.budget_s is None else started + options.budget_s,
         stop_file=roots.runs / f".sweep-stop-{os.getpid()}",
     )
     with run_directory_lock(roots.runs), ray_session(options, roots.runs) as ray:
+        peers = ray.put(list(campaign_jobs))  # once, not with every job
         remote = ray.remote(run_job).options(num_cpus=1, max_retries=RETRIES, retry_exceptions=True)
         references: dict[str, Any] = {}
         for item in to_run:
