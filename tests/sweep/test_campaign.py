@@ -234,6 +234,41 @@ def test_states_and_expected_durations_follow_the_files(tmp_path: Path) -> None:
     assert job_state(fresh, roots) == FINISHED
 
 
+def test_a_plan_reads_each_runs_progress_once_and_gives_every_job_its_own_estimate(  # type: ignore[no-untyped-def]
+    tmp_path: Path, monkeypatch
+) -> None:
+    from safeil.sweep import durations
+    from safeil.sweep.plan import plan_jobs
+
+    loaded = campaign()
+    roots = Roots(tmp_path / "r", tmp_path / "c")
+    # PointGoal1's lgail seed 0 is done (3e6 steps in 6000 s: 2 ms per step); its gail seed 0 is partial
+    # (20,000 steps logged). CarGoal1 has nothing measured.
+    done = loaded.job("imitation/PointGoal1-v0/lgail-d25-s0")
+    _progress(roots.record(done), [(3_000_000, 5000.0)])
+    (roots.record(done) / "job.json").write_text(json.dumps({"run": {"elapsed_s": 6000.0}}))
+    partial = loaded.job("imitation/PointGoal1-v0/gail-d25-s0")
+    _progress(roots.run(partial), [(10_000, 20.0), (20_000, 30.0)])
+    (roots.run(partial) / "checkpoint.pt").write_bytes(b"x")
+    reads: dict[Path, int] = {}
+    read = durations.logged_steps_and_seconds
+
+    def counted(directory: Path) -> tuple[float, float]:
+        reads[directory] = reads.get(directory, 0) + 1
+        return read(directory)
+
+    monkeypatch.setattr(durations, "logged_steps_and_seconds", counted)
+    planned = {item.job.directory: item for item in plan_jobs(loaded.jobs, roots, loaded.jobs)}
+    assert planned[done.directory].state == DONE and planned[done.directory].expected_s is None
+    assert planned[partial.directory].expected_s == pytest.approx((3_000_000 - 20_000) * 0.002)
+    for name in ("lgail-d25-s1", "gail-d25-s1"):
+        assert planned[f"imitation/PointGoal1-v0/{name}"].expected_s == pytest.approx(6000.0)
+    for name in ("lgail-d25.5-s0", "lgail-d25.5-s1", "gail-d25.5-s0", "gail-d25.5-s1"):
+        assert planned[f"imitation/CarGoal1-v0/{name}"].expected_s is None
+    # A job's own run is read once as a peer and once for its own remaining steps, never once per job.
+    assert max(reads.values()) <= 2, reads
+
+
 def test_the_paper_campaign_expands_into_command_lines_safeil_accepts(tmp_path: Path) -> None:
     from safeil.cli import build_parser
 

@@ -8,14 +8,18 @@ take the mean wall time of finished jobs of their grid. With nothing measured, t
 
 from __future__ import annotations
 
+import argparse
 import csv
+import functools
 import math
 import re
+from collections import defaultdict
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from safeil.algos.runs import PROGRESS_FILE
-from safeil.sweep.campaign import Job
+from safeil.sweep.campaign import Job, ParameterValue
 from safeil.sweep.jobs import Roots
 from safeil.sweep.records import VOLATILE_JOB_KEY, read_job_record
 
@@ -31,14 +35,19 @@ def parse_budget(text: str) -> float:
     return float(match.group(1)) * _UNIT_SECONDS[match.group(2)]
 
 
+@functools.cache
+def _parser() -> argparse.ArgumentParser:
+    from safeil.cli import build_parser
+
+    return build_parser()
+
+
 def total_steps(job: Job, command_line: Sequence[str]) -> int | None:
     """The environment steps a training job runs, read from its command line by safeil's own parser (so
     the defaults are the command's); None for jobs that do not train."""
     if job.command.product != "run":
         return None
-    from safeil.cli import build_parser
-
-    args = build_parser().parse_args(list(command_line))
+    args = _parser().parse_args(list(command_line))
     if args.steps is not None:
         return int(args.steps)
     from safeil.algos.imitation_recipes import RUN_LENGTHS
@@ -79,47 +88,80 @@ def _record_wall_time(job: Job, roots: Roots) -> float | None:
     return float(seconds) if isinstance(seconds, int | float) and seconds > 0 else None
 
 
-def seconds_per_step(job: Job, peers: Iterable[Job], roots: Roots) -> float | None:
-    """Measured seconds per environment step of the job's command on its task."""
-    task = job.parameter_map["task"]
-    similar = [
-        peer
-        for peer in peers
-        if peer.command.name == job.command.name
-        and peer.parameter_map["task"] == task
-        and peer.directory != job.directory
-    ]
+@dataclass(frozen=True)
+class Measurement:
+    """What a job's files say of its speed: the steps and epoch seconds its run (or carry, or record) has
+    logged, and its record's wall time when it has finished."""
+
+    steps: float
+    seconds: float
+    wall: float | None
+
+
+def measure(job: Job, roots: Roots) -> Measurement:
+    steps, seconds = logged_so_far(job, roots)
+    if steps == 0:
+        steps, seconds = logged_steps_and_seconds(roots.record(job))
+    return Measurement(steps, seconds, _record_wall_time(job, roots))
+
+
+def seconds_per_step(own: Measurement, peers: Iterable[Measurement]) -> float | None:
+    """Seconds per environment step: the finished peers' wall time over their steps, or else the epochs
+    logged by the unfinished peers and the job itself."""
     finished_steps = finished_seconds = logged_steps = logged_seconds = 0.0
-    for peer in similar:
-        steps, seconds = logged_so_far(peer, roots)
-        if steps == 0:
-            steps, seconds = logged_steps_and_seconds(roots.record(peer))
-        wall = _record_wall_time(peer, roots)
-        if wall is not None and steps > 0:
-            finished_steps, finished_seconds = finished_steps + steps, finished_seconds + wall
-        elif steps > 0:
-            logged_steps, logged_seconds = logged_steps + steps, logged_seconds + seconds
-    own_steps, own_seconds = logged_so_far(job, roots)
+    for peer in peers:
+        if peer.wall is not None and peer.steps > 0:
+            finished_steps, finished_seconds = finished_steps + peer.steps, finished_seconds + peer.wall
+        elif peer.steps > 0:
+            logged_steps, logged_seconds = logged_steps + peer.steps, logged_seconds + peer.seconds
     if finished_steps > 0:
         return finished_seconds / finished_steps
-    if logged_steps + own_steps > 0 and logged_seconds + own_seconds > 0:
-        return (logged_seconds + own_seconds) / (logged_steps + own_steps)
+    if logged_steps + own.steps > 0 and logged_seconds + own.seconds > 0:
+        return (logged_seconds + own.seconds) / (logged_steps + own.steps)
     return None
 
 
+class Durations:
+    """Expected durations of any number of a campaign's jobs, reading each job's files once.
+
+    A plan asks for every job to run; each question needs the measurements of all jobs with the same
+    command and task (or grid), so they are read on first use and kept for the next question.
+    """
+
+    def __init__(self, campaign_jobs: Sequence[Job], roots: Roots) -> None:
+        self._roots = roots
+        self._measurements: dict[str, Measurement] = {}
+        self._by_command_and_task: dict[tuple[str, ParameterValue], list[Job]] = defaultdict(list)
+        self._by_grid: dict[str, list[Job]] = defaultdict(list)
+        for peer in campaign_jobs:
+            self._by_grid[peer.grid].append(peer)
+            self._by_command_and_task[(peer.command.name, peer.parameter_map["task"])].append(peer)
+
+    def _measurement(self, job: Job) -> Measurement:
+        if job.directory not in self._measurements:
+            self._measurements[job.directory] = measure(job, self._roots)
+        return self._measurements[job.directory]
+
+    def expected_seconds(self, job: Job, command_line: Sequence[str]) -> float | None:
+        """The job's expected remaining wall time, or None when nothing measured predicts it."""
+        steps = total_steps(job, command_line)
+        if steps is None:
+            walls = [
+                self._measurement(peer).wall for peer in self._by_grid[job.grid] if peer.directory != job.directory
+            ]
+            known = [wall for wall in walls if wall is not None]
+            return sum(known) / len(known) if known else None
+        similar = self._by_command_and_task[(job.command.name, job.parameter_map["task"])]
+        own_steps, own_seconds = logged_so_far(job, self._roots)
+        rate = seconds_per_step(
+            Measurement(own_steps, own_seconds, None),
+            (self._measurement(peer) for peer in similar if peer.directory != job.directory),
+        )
+        if rate is None or not math.isfinite(rate):
+            return None
+        return max(0.0, steps - own_steps) * rate
+
+
 def expected_seconds(job: Job, command_line: Sequence[str], peers: Sequence[Job], roots: Roots) -> float | None:
-    """The job's expected remaining wall time, or None when nothing measured predicts it."""
-    steps = total_steps(job, command_line)
-    if steps is None:
-        walls = [
-            _record_wall_time(peer, roots)
-            for peer in peers
-            if peer.grid == job.grid and peer.directory != job.directory
-        ]
-        known = [wall for wall in walls if wall is not None]
-        return sum(known) / len(known) if known else None
-    rate = seconds_per_step(job, peers, roots)
-    if rate is None or not math.isfinite(rate):
-        return None
-    done, _ = logged_so_far(job, roots)
-    return max(0.0, steps - done) * rate
+    """One job's expected remaining wall time among ``peers`` (see ``Durations`` for many jobs)."""
+    return Durations(peers, roots).expected_seconds(job, command_line)

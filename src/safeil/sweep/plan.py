@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from safeil.sweep.campaign import Job
-from safeil.sweep.durations import expected_seconds
+from safeil.sweep.durations import Durations
 from safeil.sweep.jobs import DONE, Roots, command_line, job_state, product_complete, product_path
 
 REGENERATE = "to do (regenerate)"
@@ -51,6 +51,7 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
                 ):
                     states[needed] = REGENERATE
                     changed = True
+    durations = Durations(campaign_jobs, roots)
     planned = []
     for job in jobs:
         inputs = {
@@ -58,9 +59,7 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
             for role, directories in job.inputs.items()
         }
         expected = (
-            None
-            if states[job.directory] == DONE
-            else expected_seconds(job, command_line(job, roots, inputs), campaign_jobs, roots)
+            None if states[job.directory] == DONE else durations.expected_seconds(job, command_line(job, roots, inputs))
         )
         planned.append(PlannedJob(job, states[job.directory], expected))
     return planned
