@@ -265,8 +265,8 @@ def test_a_plan_reads_each_runs_progress_once_and_gives_every_job_its_own_estima
         assert planned[f"imitation/PointGoal1-v0/{name}"].expected_s == pytest.approx(6000.0)
     for name in ("lgail-d25.5-s0", "lgail-d25.5-s1", "gail-d25.5-s0", "gail-d25.5-s1"):
         assert planned[f"imitation/CarGoal1-v0/{name}"].expected_s is None
-    # A job's own run is read once as a peer and once for its own remaining steps, never once per job.
-    assert max(reads.values()) <= 2, reads
+    # Each run, carry or record directory is read once for the whole plan, never once per job.
+    assert max(reads.values()) <= 1, reads
 
 
 def test_the_paper_campaign_expands_into_command_lines_safeil_accepts(tmp_path: Path) -> None:

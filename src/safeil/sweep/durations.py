@@ -90,18 +90,25 @@ def _record_wall_time(job: Job, roots: Roots) -> float | None:
 
 @dataclass(frozen=True)
 class Measurement:
-    """What a job's files say of its speed: the steps and epoch seconds its run (or carry, or record) has
-    logged, and its record's wall time when it has finished."""
+    """What a job's files say of its speed: the steps and epoch seconds its run (or carry, or else its
+    record) has logged, and its record's wall time when it has finished."""
 
     steps: float
     seconds: float
     wall: float | None
+    from_record: bool = False
+
+    @property
+    def still_to_run(self) -> Measurement:
+        """The part that counts for the job's own remaining steps: what its run or carry has logged."""
+        return Measurement(0.0, 0.0, None) if self.from_record else Measurement(self.steps, self.seconds, None)
 
 
 def measure(job: Job, roots: Roots) -> Measurement:
     steps, seconds = logged_so_far(job, roots)
     if steps == 0:
         steps, seconds = logged_steps_and_seconds(roots.record(job))
+        return Measurement(steps, seconds, _record_wall_time(job, roots), from_record=True)
     return Measurement(steps, seconds, _record_wall_time(job, roots))
 
 
@@ -152,14 +159,11 @@ class Durations:
             known = [wall for wall in walls if wall is not None]
             return sum(known) / len(known) if known else None
         similar = self._by_command_and_task[(job.command.name, job.parameter_map["task"])]
-        own_steps, own_seconds = logged_so_far(job, self._roots)
-        rate = seconds_per_step(
-            Measurement(own_steps, own_seconds, None),
-            (self._measurement(peer) for peer in similar if peer.directory != job.directory),
-        )
+        own = self._measurement(job).still_to_run
+        rate = seconds_per_step(own, (self._measurement(peer) for peer in similar if peer.directory != job.directory))
         if rate is None or not math.isfinite(rate):
             return None
-        return max(0.0, steps - own_steps) * rate
+        return max(0.0, steps - own.steps) * rate
 
 
 def expected_seconds(job: Job, command_line: Sequence[str], peers: Sequence[Job], roots: Roots) -> float | None:
