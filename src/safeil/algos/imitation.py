@@ -33,7 +33,7 @@ import numpy as np
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
 from safeil.algos.evaluation import EVALUATION_EPISODES
 from safeil.algos.imitation_recipes import imitation_recipe
-from safeil.algos.imitation_reward import DiscriminatorReward
+from safeil.algos.imitation_reward import DiscriminatorReward, check_hidden_lidar_blocks, discriminator_columns
 from safeil.algos.runs import (
     BEHAVIOR_CLONING_FILE,
     EVALUATION_FILE,
@@ -84,6 +84,8 @@ class ImitationConfig:
             raise ValueError(f"penalty must be finite and >= 0, got {self.penalty!r}")
         if self.evaluation_episodes < 1:
             raise ValueError(f"evaluation_episodes must be >= 1, got {self.evaluation_episodes!r}")
+        if self.discriminator.hidden_lidar_blocks:
+            check_hidden_lidar_blocks(self.generator.env_id, self.discriminator.hidden_lidar_blocks)
 
     @property
     def cost_limit(self) -> float:
@@ -157,6 +159,7 @@ def imitation_config_to_dict(config: ImitationConfig) -> dict[str, Any]:
         "discriminator": {
             **dataclasses.asdict(config.discriminator),
             "hidden_sizes": list(config.discriminator.hidden_sizes),
+            "hidden_lidar_blocks": list(config.discriminator.hidden_lidar_blocks),
         },
         "penalty": config.penalty,
         "filter_by_episode_cost": config.filter_by_episode_cost,
@@ -177,6 +180,8 @@ def imitation_config_from_dict(data: dict[str, Any]) -> ImitationConfig:
     discriminator = dict(data.get("discriminator", {}))
     if "hidden_sizes" in discriminator:
         discriminator["hidden_sizes"] = tuple(int(size) for size in discriminator["hidden_sizes"])
+    if isinstance(discriminator.get("hidden_lidar_blocks"), list):
+        discriminator["hidden_lidar_blocks"] = tuple(discriminator["hidden_lidar_blocks"])
     data["discriminator"] = DiscriminatorConfig(**discriminator)
     data["generator"] = config_from_dict(data["generator"])
     if data.get("behavior_cloning") is not None:
@@ -192,9 +197,17 @@ def imitated_data(config: ImitationConfig, dataset: Any) -> Any:
 
 
 def build_reward_source(config: ImitationConfig, observations: np.ndarray, actions: np.ndarray) -> DiscriminatorReward:
-    """The discriminator reward on the expert pairs ``observations [M, D]``, ``actions [M, A]``."""
+    """The discriminator reward on the expert pairs ``observations [M, D]``, ``actions [M, A]``, seeing the
+    observation columns that ``config.discriminator.hidden_lidar_blocks`` leaves."""
+    hidden = config.discriminator.hidden_lidar_blocks
+    columns = discriminator_columns(config.generator.env_id, observations.shape[1], hidden) if hidden else None
     return DiscriminatorReward(
-        observations, actions, config.discriminator, penalty=config.penalty, seed=config.generator.seed
+        observations,
+        actions,
+        config.discriminator,
+        penalty=config.penalty,
+        seed=config.generator.seed,
+        observation_columns=columns,
     )
 
 

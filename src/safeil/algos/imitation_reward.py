@@ -31,6 +31,35 @@ from safeil.rl.rollout import Rollout
 OBSERVATION_CLIP = 10.0
 
 
+def check_hidden_lidar_blocks(env_id: str, hidden_lidar_blocks: tuple[str, ...]) -> dict[str, slice]:
+    """The lidar columns of task ``env_id`` (``safeil.envs.lidar_block_columns``), once every hidden block
+    is one of them.
+
+    Raises:
+        ValueError: naming a hidden block the task's observation does not have.
+    """
+    from safeil.envs import lidar_block_columns
+
+    blocks = lidar_block_columns(env_id)
+    missing = [block for block in hidden_lidar_blocks if block not in blocks]
+    if missing:
+        have = ", ".join(blocks) if blocks else "none"
+        raise ValueError(
+            f"discriminator.hidden_lidar_blocks: {env_id} has no lidar block {missing[0]!r}; its blocks: {have}"
+        )
+    return blocks
+
+
+def discriminator_columns(env_id: str, observation_dim: int, hidden_lidar_blocks: tuple[str, ...]) -> np.ndarray:
+    """The observation columns a discriminator sees: all ``observation_dim`` but those of the hidden lidar
+    blocks of task ``env_id`` (:func:`check_hidden_lidar_blocks`)."""
+    blocks = check_hidden_lidar_blocks(env_id, hidden_lidar_blocks) if hidden_lidar_blocks else {}
+    hidden = np.zeros(observation_dim, dtype=bool)
+    for block in hidden_lidar_blocks:
+        hidden[blocks[block]] = True
+    return np.flatnonzero(~hidden)
+
+
 class DiscriminatorReward:
     """Imitation reward learned adversarially from expert pairs.
 
@@ -40,6 +69,8 @@ class DiscriminatorReward:
         config: network and optimiser settings.
         penalty: RAIL's fixed weight on the environment cost subtracted from the reward (0 otherwise).
         seed: initialisation seed of the network.
+        observation_columns: the observation columns the discriminator sees (default: all); see
+            :func:`discriminator_columns`.
     """
 
     def __init__(
@@ -49,6 +80,7 @@ class DiscriminatorReward:
         config: DiscriminatorConfig,
         penalty: float = 0.0,
         seed: int = 0,
+        observation_columns: np.ndarray | None = None,
     ) -> None:
         if expert_observations.ndim != 2 or expert_actions.ndim != 2:
             raise ValueError(
@@ -61,19 +93,30 @@ class DiscriminatorReward:
             )
         if not (np.isfinite(penalty) and penalty >= 0):
             raise ValueError(f"penalty must be finite and >= 0, got {penalty!r}")
+        dimension = expert_observations.shape[1]
+        self.observation_columns: np.ndarray | slice = slice(None)  # all, as a view
+        if observation_columns is not None:
+            columns = np.asarray(observation_columns)
+            if columns.ndim != 1 or len(columns) == 0 or columns.min() < 0 or columns.max() >= dimension:
+                raise ValueError(f"observation_columns must index the {dimension} observation columns, got {columns!r}")
+            self.observation_columns = columns
         self.config = config
         self.penalty = float(penalty)
-        self.observation_mean = expert_observations.mean(axis=0)
-        self.observation_std = expert_observations.std(axis=0) + 1e-8
+        seen = expert_observations[:, self.observation_columns]
+        self.observation_mean = seen.mean(axis=0)
+        self.observation_std = seen.std(axis=0) + 1e-8
         self.expert_observations = torch.from_numpy(self._normalize(expert_observations))
         self.expert_actions = torch.from_numpy(np.asarray(expert_actions, dtype=np.float32))
         with torch.random.fork_rng():
             torch.manual_seed(seed)
-            self.network = Discriminator(expert_observations.shape[1], expert_actions.shape[1], config.hidden_sizes)
+            self.network = Discriminator(seen.shape[1], expert_actions.shape[1], config.hidden_sizes)
         self.optimizer = torch.optim.Adam(self.network.parameters(), lr=config.learning_rate)
 
     def _normalize(self, observations: np.ndarray) -> np.ndarray:
-        return standardize(observations, self.observation_mean, self.observation_std, OBSERVATION_CLIP)
+        """The seen columns of raw observations ``[B, D]``, standardised: the discriminator's input ``[B, D']``."""
+        return standardize(
+            observations[:, self.observation_columns], self.observation_mean, self.observation_std, OBSERVATION_CLIP
+        )
 
     def logits(self, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Discriminator logits ``[B]`` of raw observations ``[B, D]`` and actions ``[B, A]``."""

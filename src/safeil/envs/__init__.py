@@ -59,6 +59,27 @@ def make_vector(env_id: str, num_envs: int, **kwargs: Any) -> SafeVectorEnv:
     return SafetyNavVectorEnv(robot, task, level, num_envs=num_envs, **kwargs)
 
 
+def lidar_block_columns(env_id: str) -> dict[str, slice]:
+    """The observation columns of each lidar block of a task, by block name (docs/tasks.md, "Observation":
+    the robot's sensor block, then one 16-bin lidar per object group, in ``TaskSpec.lidar_blocks`` order).
+
+    ``"PointGoal1-v0"`` -> ``{"goal": slice(12, 28), "hazards": slice(28, 44), "vases": slice(44, 60)}``;
+    the test task has no lidar: ``{}``.
+    """
+    if env_id in TOY_IDS:
+        return {}
+    from safeil.envs.lidar import LIDAR_BINS
+    from safeil.envs.tasks import task_spec
+
+    robot, task, level = parse_task_id(env_id)
+    start = ROBOTS[robot].observation_size
+    columns = {}
+    for block in task_spec(task, level).lidar_blocks:
+        columns[block] = slice(start, start + LIDAR_BINS)
+        start += LIDAR_BINS
+    return columns
+
+
 def make(env_id: str, **kwargs: Any) -> gym.Env:
     """A single environment by short or namespaced id."""
     robot, task, level = parse_task_id(env_id)
@@ -83,4 +104,13 @@ def register_all() -> None:
 
 register_all()
 
-__all__ = ["TOY_IDS", "SafeVectorEnv", "VectorStep", "make", "make_vector", "parse_task_id", "task_ids"]
+__all__ = [
+    "TOY_IDS",
+    "SafeVectorEnv",
+    "VectorStep",
+    "lidar_block_columns",
+    "make",
+    "make_vector",
+    "parse_task_id",
+    "task_ids",
+]

@@ -54,6 +54,10 @@ class DiscriminatorConfig:
     """Weight of :func:`gradient_penalty` in the loss (0: none, the paper's setting; DAC uses 10)."""
     reward_form: str = "softplus"
     """The imitation reward, one of :data:`REWARD_FORMS` (``softplus``: the paper's)."""
+    hidden_lidar_blocks: tuple[str, ...] = ()
+    """Lidar blocks of the observation that the discriminator does not see, e.g. ``("hazards",)`` (none: the
+    paper's). Unsafe expert data passes through hazards, so a discriminator that sees the hazard lidar can
+    reward hazard proximity itself; hiding the block leaves hazards to the cost (docs/experiments.md)."""
 
     def __post_init__(self) -> None:
         if not self.hidden_sizes or any(size < 1 for size in self.hidden_sizes):
@@ -70,6 +74,13 @@ class DiscriminatorConfig:
             raise ValueError(f"gradient_penalty must be finite and >= 0, got {self.gradient_penalty!r}")
         if self.reward_form not in REWARD_FORMS:
             raise ValueError(f"reward_form must be one of {', '.join(REWARD_FORMS)}, got {self.reward_form!r}")
+        blocks = self.hidden_lidar_blocks
+        if not isinstance(blocks, tuple) or not all(isinstance(block, str) and block for block in blocks):
+            raise ValueError(
+                f"hidden_lidar_blocks must be a tuple of lidar block names such as ('hazards',), got {blocks!r}"
+            )
+        if len(set(blocks)) != len(blocks):
+            raise ValueError(f"hidden_lidar_blocks names a block twice: {blocks!r}")
 
 
 class Discriminator(nn.Module):
