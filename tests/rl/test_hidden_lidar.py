@@ -78,6 +78,8 @@ def test_the_option_is_recorded_and_an_old_record_without_it_reads_as_none(tmp_p
     hidden = json.loads(json.dumps(record))
     hidden["discriminator"]["hidden_lidar_blocks"] = ["hazards"]
     assert imitation_config_from_dict(hidden).discriminator.hidden_lidar_blocks == ("hazards",)
+    hidden["discriminator"]["hidden_lidar_blocks"] = "hazards"  # one block named bare, as --set ...=hazards gives
+    assert imitation_config_from_dict(hidden).discriminator.hidden_lidar_blocks == ("hazards",)
     del hidden["discriminator"]["hidden_lidar_blocks"]  # a record written before the option
     assert imitation_config_from_dict(hidden) == config
 

@@ -180,8 +180,9 @@ def imitation_config_from_dict(data: dict[str, Any]) -> ImitationConfig:
     discriminator = dict(data.get("discriminator", {}))
     if "hidden_sizes" in discriminator:
         discriminator["hidden_sizes"] = tuple(int(size) for size in discriminator["hidden_sizes"])
-    if isinstance(discriminator.get("hidden_lidar_blocks"), list):
-        discriminator["hidden_lidar_blocks"] = tuple(discriminator["hidden_lidar_blocks"])
+    blocks = discriminator.get("hidden_lidar_blocks")
+    if isinstance(blocks, (list, str)):  # a record's list, or one block named bare (--set ...=hazards)
+        discriminator["hidden_lidar_blocks"] = (blocks,) if isinstance(blocks, str) else tuple(blocks)
     data["discriminator"] = DiscriminatorConfig(**discriminator)
     data["generator"] = config_from_dict(data["generator"])
     if data.get("behavior_cloning") is not None:
