@@ -12,8 +12,8 @@ getting anywhere) and the median goal distance while inside. With ``--discrimina
 checkpoint, whose reward source is its discriminator) it also prints the mean imitation reward of the traced
 steps by distance from the nearest hazard's centre, in bands of the hazard radius, for the costly episodes
 and the others apart: whether the reward pulls the robot into hazards, and whether it is flat inside them
-(docs/experiments.md, "What a stopped robot does in a hazard"). Tasks with hazards only (Goal and Button,
-levels 1 and 2).
+(docs/experiments.md, "Where the imitation reward sits at d0 = 10"). Tasks with hazards only (levels 1 and
+2). The trace holds every step's observation: about 50 MB per 100 PointGoal1 episodes.
 
 A step's cost is read after it, at the position the next step starts from; the steps "inside" are counted
 from those positions, so within an episode they agree with a hazards-only cost (PointGoal1's) up to the
@@ -62,7 +62,8 @@ def play(policy_path: Path, episodes: int, seed: int, stochastic: bool, num_envs
     env = make_env(metadata.env_id, min(num_envs, episodes))
     engine = getattr(env, "engine", None)
     if engine is None or engine.spec.hazards == 0:
-        raise ValueError(f"{metadata.env_id} has no hazards to trace; expected a Goal or Button task of level 1 or 2")
+        env.close()
+        raise ValueError(f"{metadata.env_id} has no hazards to trace; expected a task of level 1 or 2")
     steps: list[tuple[np.ndarray, ...]] = []
 
     def traced(observations: np.ndarray) -> np.ndarray:
