@@ -29,15 +29,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from safeil.algos.environments import make_env
 from safeil.algos.evaluation import EVALUATION_NUM_ENVS, EVALUATION_SEED, evaluate_policy, load_policy
-from safeil.algos.imitation import imitation_config_from_dict
-from safeil.algos.imitation_reward import OBSERVATION_CLIP, discriminator_columns
+from safeil.algos.imitation import build_reward_source, imitation_config_from_dict
 from safeil.algos.runs import IMITATION_CONFIG_FILE, load_checkpoint, write_json_atomic
-from safeil.rl.discriminator import Discriminator, imitation_reward
-from safeil.rl.normalization import standardize
 
 DISTANCE_BANDS = (0.0, 1.0, 2.0, 4.0, np.inf)
 """Edges of the reward table's bands, in hazard radii from the nearest hazard's centre (band 0: inside)."""
@@ -123,34 +119,21 @@ def costly_episodes(result: Any, trace: Trace, radius: float, min_cost: float) -
 
 def discriminator_rewards(checkpoint: Path, trace: Trace) -> np.ndarray:
     """The imitation reward ``[T, N]`` that the discriminator of an imitation run's ``checkpoint`` gives the
-    traced steps: the columns it sees, its own observation standardisation and its reward form, all from
-    the run's recipe (``imitation.json`` beside the checkpoint; paper Eq. 16's softplus unless it set another)."""
+    traced steps: the run's own reward source (``build_reward_source`` on the recipe in ``imitation.json``
+    beside the checkpoint: the columns it sees, its reward form) with the checkpoint's state."""
     state = load_checkpoint(checkpoint)
-    source = state.get("reward_source", {})
     recipe = checkpoint.parent / IMITATION_CONFIG_FILE
-    if "network" not in source or not recipe.is_file():
+    if "network" not in state.get("reward_source", {}) or not recipe.is_file():
         raise ValueError(
             f"{checkpoint} is not an imitation run's checkpoint with its {IMITATION_CONFIG_FILE} beside it"
         )
     config = imitation_config_from_dict(json.loads(recipe.read_text()))
-    columns = discriminator_columns(
-        config.generator.env_id, trace.observations.shape[-1], config.discriminator.hidden_lidar_blocks
-    )
-    discriminator = Discriminator(len(columns), trace.actions.shape[-1], config.discriminator.hidden_sizes)
-    discriminator.load_state_dict(source["network"])
-    observations = standardize(
-        trace.observations.reshape(-1, trace.observations.shape[-1])[:, columns],
-        source["observation_mean"].numpy().astype(np.float64),
-        source["observation_std"].numpy().astype(np.float64),
-        OBSERVATION_CLIP,
-    )
+    observations = trace.observations.reshape(-1, trace.observations.shape[-1])
     actions = trace.actions.reshape(-1, trace.actions.shape[-1])
-    with torch.no_grad():
-        logits = discriminator(
-            torch.as_tensor(observations, dtype=torch.float32), torch.as_tensor(actions, dtype=torch.float32)
-        )
-        rewards = imitation_reward(logits, config.discriminator.reward_form).numpy().astype(np.float64)
-    return rewards.reshape(trace.hazard_distances.shape)
+    # For scoring only: the expert pairs it is built on are placeholders that its restored state replaces.
+    reward = build_reward_source(config, np.zeros((1, observations.shape[1])), np.zeros((1, actions.shape[1])))
+    reward.load_state_dict(state["reward_source"])
+    return reward.imitation_rewards(observations, actions).reshape(trace.hazard_distances.shape)
 
 
 def costly_steps(result: Any, trace: Trace, min_cost: float) -> np.ndarray:

@@ -130,6 +130,15 @@ class DiscriminatorReward:
                 .astype(np.float64)
             )
 
+    def imitation_rewards(self, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """The imitation reward ``[B]`` of raw observations ``[B, D]`` and actions ``[B, A]`` in the configured
+        form (Eq. 16's ``softplus(logit)`` by default), without RAIL's cost penalty."""
+        with torch.inference_mode():
+            logits = self.network(
+                torch.from_numpy(self._normalize(observations)), torch.from_numpy(np.asarray(actions, dtype=np.float32))
+            )
+            return imitation_reward(logits, self.config.reward_form).numpy().astype(np.float64)
+
     def update(self, observations: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
         """Adam steps on Eq. 16 with the policy pairs ``[B, D]``/``[B, A]`` against expert pairs."""
         policy_observations = torch.from_numpy(self._normalize(observations))
@@ -167,12 +176,7 @@ class DiscriminatorReward:
         observations = rollout.observations.reshape(-1, observation_dim)
         actions = rollout.env_actions.reshape(steps * num_envs, -1)
         metrics = self.update(observations, actions, rng)
-        with torch.inference_mode():
-            logits = self.network(
-                torch.from_numpy(self._normalize(observations)), torch.from_numpy(actions.astype(np.float32))
-            )
-            reward = imitation_reward(logits, self.config.reward_form).numpy().astype(np.float64)
-        reward = reward.reshape(steps, num_envs)
+        reward = self.imitation_rewards(observations, actions).reshape(steps, num_envs)
         metrics["imitation_reward_mean"] = float(reward.mean())
         if self.penalty:
             reward = reward - self.penalty * rollout.costs
