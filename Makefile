@@ -46,8 +46,9 @@ clean:
 # docs/paper/README.md: the paper's grids of benchmarks/campaigns/paper.toml beside the paper's tables, from the
 # committed records (the tuning grids and the records behind docs/results.md are left out).
 PAPER_GRIDS := experts experts-level2-init experts-eval experts-level2-init-eval mixtures mixtures-level2 unsafe-only table1 table7 fig7 fig8 table1-eval table7-eval fig8-eval \
-	paper-setting paper-setting-gail paper-setting-eval paper-setting-gail-eval fig4 fig9-PointButton1 fig9-CarGoal1 safe-single safe-mixed fig10-single \
-	fig10-mixed fig10-lgail-single fig10-lgail-mixed confidence confidence-d10 confidence-contrast confidence-eval \
+	paper-setting paper-setting-gail paper-setting-eval paper-setting-gail-eval fig4 fig9-PointButton1 fig9-CarGoal1 fig4-eval fig9-PointButton1-eval fig9-CarGoal1-eval \
+	safe-single safe-mixed fig10-single fig10-mixed fig10-lgail-single fig10-lgail-mixed fig10-single-eval fig10-mixed-eval \
+	fig10-lgail-single-eval fig10-lgail-mixed-eval confidence confidence-d10 confidence-contrast confidence-eval \
 	confidence-d10-eval confidence-contrast-eval fallback fallback-d10 fallback-d10-long fallback-contrast fallback-eval \
 	fallback-d10-eval fallback-d10-long-eval fallback-contrast-eval
 paper-report: $(STAMP)

@@ -241,3 +241,70 @@ def test_an_evaluation_grid_of_imitation_runs_reads_their_training_records(tmp_p
     # The held-out cost (40.0, not the training run's 30.0) beside the paper's 86.5; the Cost Rate is the run's.
     row = "| GAIL | 1 | 100 | 40.0 † | 86.5 | -46.5 | 19.00 | 7.7 | +11.30 | 0.050 | 0.100 | 40% | — | above / above |"
     assert row in text
+
+
+def _write_held_out_record(record: Path, cost_limit: float, cost: float, returns: float, within: float) -> None:
+    record.mkdir(parents=True)
+    (record / "job.json").write_text("{}")
+    evaluation = {"env_id": "PointButton1-v0", "cost_limit": cost_limit, "episodes": 100, "cost_mean": cost,
+                  "return_mean": returns, "fraction_within_limit": within}  # fmt: skip
+    (record / "evaluation.json").write_text(json.dumps(evaluation))
+
+
+def test_an_evaluation_grid_over_d0_is_tabled_and_drawn_per_limit_never_pooled(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from safeil.sweep.campaign import load_campaign
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.PointButton1-v0]\ncost_limit = 60\n'
+        '[grids.fig9]\ncommand = "train"\n'
+        'matrix = { task = ["PointButton1-v0"], algo = ["lgail"], cost_limit = [30, 120], seed = [0, 1] }\n'
+        '[grids.fig9-eval]\ncommand = "eval"\n'
+        'matrix = { task = ["PointButton1-v0"], algo = ["lgail"], cost_limit = [30, 120], seed = [0, 1] }\n'
+        'inputs = { run = "fig9" }\n'
+    )
+    campaign = load_campaign(tmp_path / "c.toml")
+    # d0 = 30: costs 28 and 36 (mean 32 > 30), returns 4 and 6; d0 = 120: costs 100 and 110, returns 10 and 14.
+    figures = {(30, 0): (28.0, 4.0, 0.6), (30, 1): (36.0, 6.0, 0.4), (120, 0): (100.0, 10.0, 0.7),
+               (120, 1): (110.0, 14.0, 0.9)}  # fmt: skip
+    for job in campaign.jobs:
+        if job.grid == "fig9-eval":
+            limit, seed = job.parameter_map["cost_limit"], job.parameter_map["seed"]
+            _write_held_out_record(campaign.records_root / job.directory, float(limit), *figures[(limit, seed)])  # type: ignore[index]
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out"), "--only", "fig9-eval"]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    # The evaluation table: a row per d0 (population std over the two seeds: 4 and 5; 1 and 2).
+    assert "| PointButton1-v0 | LGAIL | cost_limit = 30 | 2 | 100 | 32.0 ± 4.0 | 5.00 ± 1.00 | 50% |" in text
+    assert "| PointButton1-v0 | LGAIL | cost_limit = 120 | 2 | 100 | 105.0 ± 5.0 | 12.00 ± 2.00 | 80% |" in text
+    # Against d0, each row judged by its own d0: 32 > 30 is marked, 105 < 120 is not.
+    assert "| PointButton1-v0 | LGAIL | 30 | 2 | 32.0 ± 4.0 † | 5.00 ± 1.00 | 50% |" in text
+    assert "| PointButton1-v0 | LGAIL | 120 | 2 | 105.0 ± 5.0 | 12.00 ± 2.00 | 80% |" in text
+    assert "† mean Cost above the row's own d0." in text
+    assert (tmp_path / "out" / "fig9-eval" / "PointButton1-v0_by_cost_limit.png").is_file()
+
+
+def test_a_labelled_evaluation_grid_is_drawn_against_its_label(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from safeil.sweep.campaign import load_campaign
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(
+        '[campaign]\nruns = "runs"\nrecords = "records"\n[tasks.PointButton1-v0]\ncost_limit = 60\n'
+        '[grids.fig10]\ncommand = "train"\nlabels = ["safe_per_expert"]\n'
+        'matrix = { task = ["PointButton1-v0"], algo = ["gail"], safe_per_expert = [10, 1000], seed = [0] }\n'
+        '[grids.fig10-eval]\ncommand = "eval"\nlabels = ["safe_per_expert"]\n'
+        'matrix = { task = ["PointButton1-v0"], algo = ["gail"], safe_per_expert = [10, 1000], seed = [0] }\n'
+        'inputs = { run = "fig10" }\n'
+    )
+    campaign = load_campaign(tmp_path / "c.toml")
+    for job in campaign.jobs:
+        if job.grid == "fig10-eval":
+            size = float(job.parameter_map["safe_per_expert"])  # type: ignore[arg-type]
+            _write_held_out_record(campaign.records_root / job.directory, 60.0, 90.0 - size / 100, 8.0, 0.3)
+    assert main(["report", str(tmp_path / "c.toml"), "--out", str(tmp_path / "out"), "--only", "fig10-eval"]) == 0
+    text = (tmp_path / "out" / "README.md").read_text()
+    # One d0 (60) for the grid: both sizes are above it (89.9 and 80.0), each in its own row.
+    assert "| PointButton1-v0 | GAIL | 10 | 1 | 89.9 ± 0.0 † | 8.00 ± 0.00 | 30% |" in text
+    assert "| PointButton1-v0 | GAIL | 1000 | 1 | 80.0 ± 0.0 † | 8.00 ± 0.00 | 30% |" in text
+    assert "† mean Cost above d0 = 60." in text
+    assert "against the paper" not in text  # Table 1's row is for the mixture, not for these datasets
+    assert (tmp_path / "out" / "fig10-eval" / "PointButton1-v0_by_safe_per_expert.png").is_file()

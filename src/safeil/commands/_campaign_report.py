@@ -6,7 +6,8 @@ each algorithm ends on, safeil's and the paper's), and the jobs still missing (n
 A dataset grid is put beside Table 8 (safe, unsafe and mixed cost and return), an evaluation of experts
 beside Table 9. A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve
 per d0); a grid with ``labels`` (a dataset size, say) gets its curves per label value, never pooled across
-values, and the Fig. 10 figure and table of the final evaluation against the label (``safeil.report.by_parameter``)."""
+values, and the Fig. 10 figure and table of the final evaluation against the label (``safeil.report.by_parameter``).
+An evaluation grid over a label or several d0 gets the same figure and table from its held-out episodes."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from safeil.report.by_parameter import parameter_markdown_table, plot_by_paramet
 from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
-from safeil.sweep.campaign import Campaign, CampaignError, InputReference, Job, load_campaign
+from safeil.sweep.campaign import Campaign, CampaignError, Grid, InputReference, Job, load_campaign
 from safeil.sweep.records import VOLATILE_JOB_KEY, read_dataset_record, read_job_record
 
 REPORT_FILE = "README.md"
@@ -167,29 +168,89 @@ def held_out_sections(campaign: Campaign, jobs: Sequence[Job], records: Sequence
     return [table for table in tables if table]
 
 
+_SEPARATE_KEYS = ("task", "algo", "seed")
+"""Parameters an evaluation table has columns for; any other (a swept d0, a dataset size) is its setting."""
+
+
+def _setting(parameters: Mapping[str, Any]) -> str:
+    """The parameters of an evaluated job beyond task, algorithm and seed: ``cost_limit = 30``, say."""
+    return ", ".join(f"{key} = {value}" for key, value in parameters.items() if key not in _SEPARATE_KEYS)
+
+
 def evaluation_table(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> str:
-    """Held-out evaluations of an ``eval`` grid: per task and evaluated algorithm, mean ± std over seeds."""
-    rows: dict[tuple[str, str], list[dict]] = {}
+    """Held-out evaluations of an ``eval`` grid: per task, evaluated algorithm and setting (any other matrix
+    parameter: a swept d0, a dataset size, never pooled across its values), mean ± std over seeds."""
+    rows: dict[tuple[str, str, str], list[dict]] = {}
     by_record = {campaign.records_root / job.directory: job for job in jobs}
     for record in records:
         evaluation = json.loads((record / EVALUATION_FILE).read_text())
         parameters = by_record[record].parameter_map
-        rows.setdefault((str(parameters["task"]), str(parameters.get("algo", "expert"))), []).append(evaluation)
+        key = (str(parameters["task"]), str(parameters.get("algo", "expert")), _setting(parameters))
+        rows.setdefault(key, []).append(evaluation)
+    with_setting = any(setting for _, _, setting in rows)
     lines = [
-        "| task | evaluated | seeds | episodes | Cost | Return | within limit |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+        f"| task | evaluated |{' setting |' if with_setting else ''} seeds | episodes | Cost | Return | within limit |",
+        f"| --- | --- |{' --- |' if with_setting else ''} ---: | ---: | ---: | ---: | ---: |",
     ]
-    for (task, algorithm), evaluations in rows.items():
+    for (task, algorithm, setting), evaluations in rows.items():
         costs = np.array([float(evaluation["cost_mean"]) for evaluation in evaluations])
         returns = np.array([float(evaluation["return_mean"]) for evaluation in evaluations])
         within = np.mean([float(evaluation["fraction_within_limit"]) for evaluation in evaluations])
         episodes = int(evaluations[0]["episodes"])
         lines.append(
-            f"| {task} | {algorithm_label(algorithm)} | {len(evaluations)} | {episodes} | "
-            f"{costs.mean():.1f} ± {costs.std():.1f} | {returns.mean():.2f} ± {returns.std():.2f} | "
-            f"{100 * within:.0f}% |"
+            f"| {task} | {algorithm_label(algorithm)} |{f' {setting} |' if with_setting else ''} "
+            f"{len(evaluations)} | {episodes} | {costs.mean():.1f} ± {costs.std():.1f} | "
+            f"{returns.mean():.2f} ± {returns.std():.2f} | {100 * within:.0f}% |"
         )
     return "\n".join(lines) + "\n"
+
+
+def swept_parameter(grid: Grid) -> str | None:
+    """The parameter an ``eval`` grid's figure runs along: its label (a dataset size), else a matrix key
+    other than task, algorithm and seed with several values (a d0 of Fig. 4 / Fig. 9); ``None`` if neither."""
+    if grid.labels:
+        return grid.labels[0]
+    swept = [key for key, values in grid.matrix.items() if key not in _SEPARATE_KEYS and len(values) > 1]
+    return swept[0] if swept else None
+
+
+def held_out_parameter_sections(
+    jobs_by_record: Mapping[Path, Job], parameter: str, out: Path, dpi: int
+) -> tuple[list[str], list[Path]]:
+    """The held-out evaluations of an ``eval`` grid against ``parameter`` (Fig. 9's d0, Fig. 10's data
+    size): a table and, per task, a figure of Cost and Return, mean ± std over seeds."""
+    rows = []
+    for record, job in jobs_by_record.items():
+        evaluation = json.loads((record / EVALUATION_FILE).read_text())
+        parameters = job.parameter_map
+        value = float(parameters[parameter])  # type: ignore[arg-type]
+        rows.append((str(parameters["task"]), str(parameters.get("algo", "expert")), value, evaluation))
+    points = summarize_by_parameter(rows)
+    limits = {evaluation.get("cost_limit") for *_, evaluation in rows}
+    cost_limit = limits.pop() if parameter != "cost_limit" and len(limits) == 1 else None
+    sections = [f"### Held out, against {parameter}", "",
+                parameter_markdown_table(points, parameter, cost_limit)]  # fmt: skip
+    written: list[Path] = []
+    for env_id in sorted({env for env, _ in points}):
+        by_algorithm = {algorithm: members for (env, algorithm), members in points.items() if env == env_id}
+        paths = plot_by_parameter(by_algorithm, env_id, parameter, cost_limit, [out / f"{env_id}_by_{parameter}.png"],
+                                  dpi=dpi)  # fmt: skip
+        written += paths
+        sections += _figure_links(paths, out.parent)
+    return sections, written
+
+
+def evaluation_sections(
+    campaign: Campaign, grid: Grid, jobs: Sequence[Job], records: Sequence[Path], out: Path, dpi: int
+) -> tuple[list[str], list[Path]]:
+    """An ``eval`` grid of imitation runs: beside the paper (Tables 1 and 7, for a grid at each task's d0 and
+    mixture), or against its swept parameter (Figs. 9 and 10, never beside Table 1), then its table."""
+    parameter = swept_parameter(grid)
+    if parameter is None:
+        return [*held_out_sections(campaign, jobs, records), evaluation_table(campaign, jobs, records)], []
+    by_record = {campaign.records_root / job.directory: job for job in jobs}
+    swept, paths = held_out_parameter_sections({record: by_record[record] for record in records}, parameter, out, dpi)
+    return [evaluation_table(campaign, jobs, records), *swept], paths
 
 
 def _relative(value: float, reference: float) -> str:
@@ -395,7 +456,9 @@ def write_campaign_report(
         elif grid.command.name == "eval" and records and _evaluates_experts(campaign, grid.inputs):
             sections.append(experts_table(campaign, jobs, records))
         elif grid.command.name == "eval" and records:
-            sections += [*held_out_sections(campaign, jobs, records), evaluation_table(campaign, jobs, records)]
+            evaluated, paths = evaluation_sections(campaign, grid, jobs, records, out / name, dpi)
+            sections += evaluated
+            written += paths
         elif grid.command.name in ("data build", "data select", "data collect", "data merge") and records:
             sections.append(data_table(campaign, jobs, records))
         elif grid.command.name == "expert train" and records:

@@ -1,9 +1,10 @@
 """The paper's Fig. 10: final Cost and Return against a grid parameter, such as the number of safe trajectories.
 
 Fig. 10 trains GAIL on datasets of 10 to 1000 safe trajectories per expert and shows that more safe data does
-not bring its cost under d0. Here each finished run contributes its final evaluation (``evaluation.json``); runs
-are grouped by task and algorithm, and within a group by the parameter's value. Each point is the mean over
-seeds, its bar the standard deviation over seeds (population, ddof = 0).
+not bring its cost under d0. Here each finished run contributes an evaluation (``evaluation.json``: its own
+final one, or a held-out one of a campaign's ``eval`` grid); runs are grouped by task and algorithm, and within
+a group by the parameter's value. The parameter may be d0 itself (Figs. 4 and 9), each point then judged by its
+own. Each point is the mean over seeds, its bar the standard deviation over seeds (population, ddof = 0).
 """
 
 from __future__ import annotations
@@ -58,24 +59,32 @@ def summarize_by_parameter(
     return points
 
 
+LIMIT_PARAMETER = "cost_limit"
+"""A grid swept over d0 itself (Figs. 4 and 9): each point is judged against its own value."""
+
+
 def parameter_markdown_table(
     points: Mapping[ParameterKey, Sequence[ParameterPoint]], parameter: str, cost_limit: float | None
 ) -> str:
-    """One row per task, algorithm and parameter value; † marks a mean Cost above ``cost_limit``."""
+    """One row per task, algorithm and parameter value; † marks a mean Cost above ``cost_limit``, or, when
+    the parameter is d0 itself, above the row's own d0."""
     lines = [
         f"| task | algorithm | {parameter} | seeds | Cost | Return | within d0 |",
         "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     for (env_id, algorithm), members in sorted(points.items()):
         for point in members:
-            mark = " †" if cost_limit is not None and point.cost_mean > cost_limit else ""
+            limit = point.value if parameter == LIMIT_PARAMETER else cost_limit
+            mark = " †" if limit is not None and point.cost_mean > limit else ""
             lines.append(
                 f"| {env_id} | {algorithm_label(algorithm)} | {point.value:g} | {point.seeds} | "
                 f"{point.cost_mean:.1f} ± {point.cost_std:.1f}{mark} | {point.return_mean:.2f} ± "
                 f"{point.return_std:.2f} | {100 * point.within_limit:.0f}% |"
             )
-    if cost_limit is not None:
-        lines += ["", f"† mean Cost above d0 = {cost_limit:g}. Mean ± std over seeds of each run's final evaluation."]
+    marked = "the row's own d0" if parameter == LIMIT_PARAMETER else None
+    marked = marked or (f"d0 = {cost_limit:g}" if cost_limit is not None else None)
+    if marked:
+        lines += ["", f"† mean Cost above {marked}. Mean ± std over seeds of each seed's evaluation."]
     return "\n".join(lines) + "\n"
 
 
@@ -87,7 +96,8 @@ def plot_by_parameter(
     paths: Sequence[Path],
     dpi: int = 150,
 ) -> list[Path]:
-    """Cost and Return against the parameter (log scale when it spans a factor of 10), a line per algorithm."""
+    """Cost and Return against the parameter (log scale when it spans a factor of 10), a line per algorithm;
+    the Cost panel draws ``cost_limit`` when given, and the line Cost = d0 when the parameter is d0 itself."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -111,6 +121,9 @@ def plot_by_parameter(
                                  color=colors[algorithm], marker="o", capsize=3)  # fmt: skip
         if cost_limit is not None:
             cost_axis.axhline(cost_limit, color="black", linestyle="--", linewidth=1.2, label=f"d0 = {cost_limit:g}")
+        if parameter == LIMIT_PARAMETER:  # Figs. 4 and 9: each point's own limit, Cost = d0
+            span = [min(values), max(values)]
+            cost_axis.plot(span, span, color="black", linestyle="--", linewidth=1.2, label="Cost = d0")
         for axis, title in ((cost_axis, "Cost"), (return_axis, "Return")):
             axis.set_title(title)
             axis.set_xlabel(parameter.replace("_", " "))
