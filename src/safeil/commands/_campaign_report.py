@@ -20,7 +20,12 @@ import numpy as np
 
 from safeil.algos.imitation_recipes import PAPER_SUFFIX
 from safeil.algos.runs import EVALUATION_FILE
-from safeil.report.by_parameter import parameter_markdown_table, plot_by_parameter, summarize_by_parameter
+from safeil.report.by_parameter import (
+    LIMIT_PARAMETER,
+    parameter_markdown_table,
+    plot_by_parameter,
+    summarize_by_parameter,
+)
 from safeil.report.labels import algorithm_label, ordered_algorithms
 from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
@@ -227,7 +232,7 @@ def held_out_parameter_sections(
         rows.append((str(parameters["task"]), str(parameters.get("algo", "expert")), value, evaluation))
     points = summarize_by_parameter(rows)
     limits = {evaluation.get("cost_limit") for *_, evaluation in rows}
-    cost_limit = limits.pop() if parameter != "cost_limit" and len(limits) == 1 else None
+    cost_limit = limits.pop() if parameter != LIMIT_PARAMETER and len(limits) == 1 else None
     sections = [f"### Held out, against {parameter}", "",
                 parameter_markdown_table(points, parameter, cost_limit)]  # fmt: skip
     written: list[Path] = []
