@@ -195,8 +195,10 @@ def test_a_grid_over_tasks_with_one_limit_each_gets_no_cost_limit_sweep(tmp_path
     assert not list((tmp_path / "out" / "table1").glob("*sweep*"))
 
 
-def _held_out(cost: float, returns: float, within: float) -> dict:
-    return {"env_id": "PointGoal1-v0", "cost_limit": 25.0, "episodes": 100, "cost_mean": cost,
+def _held_out(
+    cost: float, returns: float, within: float, env_id: str = "PointGoal1-v0", cost_limit: float = 25.0
+) -> dict:
+    return {"env_id": env_id, "cost_limit": cost_limit, "episodes": 100, "cost_mean": cost,
             "return_mean": returns, "fraction_within_limit": within}  # fmt: skip
 
 
@@ -246,8 +248,7 @@ def test_an_evaluation_grid_of_imitation_runs_reads_their_training_records(tmp_p
 def _write_held_out_record(record: Path, cost_limit: float, cost: float, returns: float, within: float) -> None:
     record.mkdir(parents=True)
     (record / "job.json").write_text("{}")
-    evaluation = {"env_id": "PointButton1-v0", "cost_limit": cost_limit, "episodes": 100, "cost_mean": cost,
-                  "return_mean": returns, "fraction_within_limit": within}  # fmt: skip
+    evaluation = _held_out(cost, returns, within, env_id="PointButton1-v0", cost_limit=cost_limit)
     (record / "evaluation.json").write_text(json.dumps(evaluation))
 
 

@@ -230,11 +230,23 @@ def held_out_parameter_sections(
         parameters = job.parameter_map
         value = float(parameters[parameter])  # type: ignore[arg-type]
         rows.append((str(parameters["task"]), str(parameters.get("algo", "expert")), value, evaluation))
-    points = summarize_by_parameter(rows)
     limits = {evaluation.get("cost_limit") for *_, evaluation in rows}
     cost_limit = limits.pop() if parameter != LIMIT_PARAMETER and len(limits) == 1 else None
-    sections = [f"### Held out, against {parameter}", "",
-                parameter_markdown_table(points, parameter, cost_limit)]  # fmt: skip
+    return _against_parameter(rows, parameter, cost_limit, f"### Held out, against {parameter}", out, dpi)
+
+
+def _against_parameter(
+    rows: Sequence[tuple[str, str, float, Mapping[str, Any]]],
+    parameter: str,
+    cost_limit: float | None,
+    heading: str,
+    out: Path,
+    dpi: int,
+) -> tuple[list[str], list[Path]]:
+    """``rows`` of ``(task, algorithm, parameter value, evaluation)`` against the parameter: under ``heading``,
+    the table and, per task, the figure of Cost and Return (``safeil.report.by_parameter``)."""
+    points = summarize_by_parameter(rows)
+    sections = [heading, "", parameter_markdown_table(points, parameter, cost_limit)]
     written: list[Path] = []
     for env_id in sorted({env for env, _ in points}):
         by_algorithm = {algorithm: members for (env, algorithm), members in points.items() if env == env_id}
@@ -403,16 +415,10 @@ def label_sections(
         tables, paths = write_reports(runs, out / f"{label}-{value:g}", dpi=dpi)
         written += paths
         sections += [f"### {label} = {value:g}", "", *tables, *_figure_links(paths, out.parent), ""]
-    points = summarize_by_parameter(rows)
     limits = {run.cost_limit for runs in by_value.values() for run in runs}
     cost_limit = limits.pop() if len(limits) == 1 else None
-    sections += [f"### Final evaluation against {label}", "", parameter_markdown_table(points, label, cost_limit)]
-    for env_id in sorted({env for env, _ in points}):
-        by_algorithm = {algorithm: members for (env, algorithm), members in points.items() if env == env_id}
-        paths = plot_by_parameter(by_algorithm, env_id, label, cost_limit, [out / f"{env_id}_by_{label}.png"], dpi=dpi)
-        written += paths
-        sections += _figure_links(paths, out.parent)
-    return sections, written
+    against, paths = _against_parameter(rows, label, cost_limit, f"### Final evaluation against {label}", out, dpi)
+    return sections + against, written + paths
 
 
 def write_campaign_report(

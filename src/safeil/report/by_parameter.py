@@ -81,10 +81,10 @@ def parameter_markdown_table(
                 f"{point.cost_mean:.1f} ± {point.cost_std:.1f}{mark} | {point.return_mean:.2f} ± "
                 f"{point.return_std:.2f} | {100 * point.within_limit:.0f}% |"
             )
-    marked = "the row's own d0" if parameter == LIMIT_PARAMETER else None
-    marked = marked or (f"d0 = {cost_limit:g}" if cost_limit is not None else None)
-    if marked:
-        lines += ["", f"† mean Cost above {marked}. Mean ± std over seeds of each seed's evaluation."]
+    if parameter == LIMIT_PARAMETER:
+        lines += ["", "† mean Cost above the row's own d0. Mean ± std over seeds of each seed's evaluation."]
+    elif cost_limit is not None:
+        lines += ["", f"† mean Cost above d0 = {cost_limit:g}. Mean ± std over seeds of each seed's evaluation."]
     return "\n".join(lines) + "\n"
 
 
