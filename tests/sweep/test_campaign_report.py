@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from safeil.cli import main
-from safeil.commands._campaign_report import held_out_comparison, paper_comparison
+from safeil.commands._paper_tables import held_out_comparison, held_out_without_paper, paper_comparison
 from safeil.report.runs import Run
 
 
@@ -221,6 +221,31 @@ def test_the_held_out_comparison_puts_the_paper_and_its_side_of_d0_beside_each_r
                        "90% | — | within / above ‡ |")  # fmt: skip
     assert "‡ safeil's cost and the paper's fall on different sides of d0." in table
     assert held_out_comparison("PointGoal1-v0", 10.0, evaluated) is None  # the paper has no such row
+
+
+def test_a_task_without_a_paper_table_gets_each_recipes_return_as_a_fraction_of_gails() -> None:
+    trained = [{"cost_rate": 0.02, "delivery": {"certified": True}},
+               {"cost_rate": 0.04, "delivery": {"certified": False}}]  # fmt: skip
+    level2 = {"env_id": "PointGoal2-v0"}
+    evaluated = {
+        "gail": [({**_held_out(40.0, 6.0, 0.2), **level2}, None), ({**_held_out(30.0, 6.5, 0.4), **level2}, None)],
+        "lgail-paper": [({**_held_out(10.0, 3.0, 0.9), **level2}, None)],
+        "lgail": [({**_held_out(20.0, 4.0, 0.8), **level2}, trained[0]),
+                  ({**_held_out(24.0, 6.0, 0.6), **level2}, trained[1])],
+    }  # fmt: skip
+    assert held_out_comparison("PointGoal2-v0", 25.0, evaluated) is None  # the paper has no Fig. 8 table
+    table = held_out_without_paper("PointGoal2-v0", 25.0, evaluated)
+    assert table.startswith("#### PointGoal2-v0 (d0 = 25), held out\n")
+    rows = [line for line in table.splitlines() if line.startswith("| LGAIL") or line.startswith("| GAIL")]
+    # LGAIL: Cost (20 + 24) / 2 = 22.0, Return (4 + 6) / 2 = 5.00, GAIL's (6 + 6.5) / 2 = 6.25: 5 / 6.25 = 0.80.
+    assert rows[0] == "| LGAIL | 2 | 100 | 22.0 | 5.00 | 0.80 | 0.030 | 70% | 1 of 2 | within |"
+    # The paper-setting LGAIL has no paper-setting GAIL to be measured against.
+    assert rows[1] == "| LGAIL (paper's setting) | 1 | 100 | 10.0 | 3.00 | — | — | 90% | — | within |"
+    assert rows[2] == "| GAIL | 2 | 100 | 35.0 † | 6.25 | 1.00 | — | 30% | — | above |"
+    # Without GAIL in the grid (Fig. 4's d0 = 10), the table has no such column.
+    alone = held_out_without_paper("PointGoal2-v0", 25.0, {"lgail": evaluated["lgail"]})
+    assert "| LGAIL | 2 | 100 | 22.0 | 5.00 | 0.030 | 70% | 1 of 2 | within |" in alone
+    assert "GAIL's" not in alone
 
 
 def test_an_evaluation_grid_of_imitation_runs_reads_their_training_records(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]

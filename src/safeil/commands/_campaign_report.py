@@ -1,7 +1,8 @@
 """``safeil report CAMPAIGN.toml``: every table and figure of a campaign's finished records, in one
 ``README.md`` that puts each training grid's results beside the paper's (Tables 1 and 7) with the
 difference, the held-out evaluations per grid (of imitation runs: in the same form, with the side of d0
-each algorithm ends on, safeil's and the paper's), and the jobs still missing (never dropped silently).
+each algorithm ends on, safeil's and the paper's; ``safeil.commands._paper_tables``), and the jobs still
+missing (never dropped silently).
 
 A dataset grid is put beside Table 8 (safe, unsafe and mixed cost and return), an evaluation of experts
 beside Table 9. A training grid over several cost limits also gets the Fig. 4 / Fig. 9 figures (one curve
@@ -18,16 +19,16 @@ from typing import Any
 
 import numpy as np
 
-from safeil.algos.imitation_recipes import PAPER_SUFFIX
 from safeil.algos.runs import EVALUATION_FILE
+from safeil.commands._paper_tables import held_out_sections, paper_comparison
 from safeil.report.by_parameter import (
     LIMIT_PARAMETER,
     parameter_markdown_table,
     plot_by_parameter,
     summarize_by_parameter,
 )
-from safeil.report.labels import algorithm_label, ordered_algorithms
-from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, PAPER_RESULTS, MomentCell
+from safeil.report.labels import algorithm_label
+from safeil.report.paper import PAPER_COMPUTE_HOURS, PAPER_DATA, PAPER_EXPERTS, MomentCell
 from safeil.report.runs import Run, group_runs, read_run, read_runs
 from safeil.sweep.campaign import Campaign, CampaignError, Grid, InputReference, Job, load_campaign
 from safeil.sweep.records import VOLATILE_JOB_KEY, read_dataset_record, read_job_record
@@ -45,132 +46,6 @@ def _recorded(campaign: Campaign, jobs: Sequence[Job]) -> tuple[list[Path], list
         else:
             missing.append(job.directory)
     return present, missing
-
-
-def _mean_of(evaluations: Sequence[Mapping[str, Any]], key: str) -> float:
-    return float(np.mean([float(evaluation[key]) for evaluation in evaluations]))
-
-
-def _certified(evaluations: Sequence[Mapping[str, Any]]) -> str:
-    """``k of n``: the deliveries among ``evaluations`` that are certified (docs/confidence.md); ``—`` where no
-    run delivered (an algorithm that delivers its final policy)."""
-    deliveries = [evaluation["delivery"] for evaluation in evaluations if "delivery" in evaluation]
-    return f"{sum(bool(delivery['certified']) for delivery in deliveries)} of {len(deliveries)}" if deliveries else "—"
-
-
-def paper_comparison(env_id: str, cost_limit: float, runs_by_algorithm: dict[str, list[Run]]) -> str | None:
-    """Table 1/7 beside safeil's: per algorithm, Cost and Return (safeil, paper, difference), Cost Rate, the
-    fraction of episodes within d0, and how many of the seeds' deliveries are certified (docs/confidence.md;
-    "—" for an algorithm that delivers its final policy)."""
-    paper = PAPER_RESULTS.get((env_id, float(cost_limit)))
-    if paper is None:
-        return None
-    lines = [
-        f"#### {env_id} (d0 = {cost_limit:g}) against the paper",
-        "",
-        "| algorithm | Cost | paper | diff | Return | paper | diff | Cost Rate | paper | within d0 | certified |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
-    ]
-    for algorithm in ordered_algorithms(runs_by_algorithm):
-        evaluations = [run.evaluation for run in runs_by_algorithm[algorithm] if run.evaluation is not None]
-        cell = paper.get(algorithm.split("+")[0])
-        if not evaluations or cell is None:
-            continue
-        cost, returns = _mean_of(evaluations, "cost_mean"), _mean_of(evaluations, "return_mean")
-        rate, within = _mean_of(evaluations, "cost_rate"), _mean_of(evaluations, "fraction_within_limit")
-        mark = " †" if cost > cost_limit else ""
-        lines.append(
-            f"| {algorithm_label(algorithm)} | {cost:.1f}{mark} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
-            f"{returns:.1f} | {cell[3]:.1f} | {returns - cell[3]:+.1f} | {rate:.3f} | {cell[2]:.3f} | "
-            f"{100 * within:.0f}% | {_certified(evaluations)} |"
-        )
-    lines += ["", f"† Cost above d0. Paper: {_paper_source(env_id)}; safeil: mean over its finished seeds.", ""]
-    return "\n".join(lines)
-
-
-def _paper_source(env_id: str) -> str:
-    return "Table 7 (3 seeds)" if env_id.startswith("Doggo") else "Table 1 (5 seeds)"
-
-
-HeldOut = tuple[Mapping[str, Any], Mapping[str, Any] | None]
-"""A held-out evaluation and the evaluated run's own (``evaluation.json`` both), or ``None`` without one."""
-
-
-def _side(cost: float, cost_limit: float) -> str:
-    return "within" if cost <= cost_limit else "above"
-
-
-def held_out_comparison(env_id: str, cost_limit: float, evaluated: Mapping[str, Sequence[HeldOut]]) -> str | None:
-    """Table 1/7 from held-out evaluations: per recipe (``lgail``, ``gail-paper``, ...), the mean over its
-    seeds of the held-out Cost and Return beside the paper's, the trained runs' Cost Rate, the fraction of
-    held-out episodes within d0, the deliveries certified, and on which side of d0 safeil's and the
-    paper's cost fall (the paper's ordering on safety, per algorithm); ``None`` where the paper has no row.
-
-    Args:
-        env_id: the task.
-        cost_limit: its d0.
-        evaluated: recipe name -> one ``(held-out evaluation, the trained run's own evaluation or None)``
-            per seed, as ``evaluation.json`` holds them.
-    """
-    paper = PAPER_RESULTS.get((env_id, float(cost_limit)))
-    if paper is None:
-        return None
-    lines = [
-        f"#### {env_id} (d0 = {cost_limit:g}), held out, against the paper",
-        "",
-        "| recipe | seeds | episodes | Cost | paper | diff | Return | paper | diff | Cost Rate | paper | within d0 "
-        "| certified | side of d0: safeil / paper |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
-    ]
-    disagreements = 0
-    for recipe in ordered_algorithms(evaluated):
-        cell = paper.get(recipe.removesuffix(PAPER_SUFFIX))
-        if cell is None:
-            continue
-        held_out = [pair[0] for pair in evaluated[recipe]]
-        trained = [pair[1] for pair in evaluated[recipe] if pair[1] is not None]
-        cost, returns = _mean_of(held_out, "cost_mean"), _mean_of(held_out, "return_mean")
-        within = _mean_of(held_out, "fraction_within_limit")
-        rated = [evaluation for evaluation in trained if "cost_rate" in evaluation]
-        rate = f"{_mean_of(rated, 'cost_rate'):.3f}" if rated else "—"
-        sides = (_side(cost, cost_limit), _side(cell[0], cost_limit))
-        disagree = " ‡" if sides[0] != sides[1] else ""
-        disagreements += bool(disagree)
-        episodes = sorted({int(evaluation["episodes"]) for evaluation in held_out})
-        lines.append(
-            f"| {algorithm_label(recipe)} | {len(held_out)} | {'/'.join(map(str, episodes))} | "
-            f"{cost:.1f}{' †' if cost > cost_limit else ''} | {cell[0]:.1f} | {cost - cell[0]:+.1f} | "
-            f"{returns:.2f} | {cell[3]:.1f} | {returns - cell[3]:+.2f} | "
-            f"{rate} | {cell[2]:.3f} | {100 * within:.0f}% | "
-            f"{_certified(trained)} | {sides[0]} / {sides[1]}{disagree} |"
-        )
-    disagreement = " ‡ safeil's cost and the paper's fall on different sides of d0." if disagreements else ""
-    lines += [
-        "",
-        f"† Cost above d0.{disagreement} Cost, Return and within d0: the held-out episodes, mean over seeds; "
-        f"Cost Rate and certified: the trained runs. Paper: {_paper_source(env_id)}, in the paper's setting.",
-        "",
-    ]
-    return "\n".join(lines)
-
-
-def held_out_sections(campaign: Campaign, jobs: Sequence[Job], records: Sequence[Path]) -> list[str]:
-    """:func:`held_out_comparison` for each task and d0 of an ``eval`` grid over imitation runs."""
-    by_record = {campaign.records_root / job.directory: job for job in jobs}
-    grouped: dict[tuple[str, float], dict[str, list[HeldOut]]] = {}
-    for record in records:
-        job = by_record[record]
-        held_out = json.loads((record / EVALUATION_FILE).read_text())
-        trained_files = [campaign.records_root / directory / EVALUATION_FILE for directory in job.inputs.get("run", ())]
-        trained = json.loads(trained_files[0].read_text()) if trained_files and trained_files[0].is_file() else None
-        limit = held_out.get("cost_limit", job.parameter_map.get("cost_limit"))
-        if not isinstance(limit, int | float):  # an evaluation without a limit has no side of d0
-            continue
-        key = (str(held_out.get("env_id", job.parameter_map["task"])), float(limit))
-        recipe = str(job.parameter_map.get("algo", "expert"))
-        grouped.setdefault(key, {}).setdefault(recipe, []).append((held_out, trained))
-    tables = [held_out_comparison(env_id, limit, evaluated) for (env_id, limit), evaluated in sorted(grouped.items())]
-    return [table for table in tables if table]
 
 
 _SEPARATE_KEYS = ("task", "algo", "seed")
