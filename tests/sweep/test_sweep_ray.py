@@ -181,8 +181,11 @@ options = { steps = 400_000, num_envs = 2, steps_per_epoch = 100, hidden_sizes =
 
 
 def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    # Long enough that both jobs are past their start (imports, Ray's worker) on a loaded machine too; a job
-    # stopped before its first epoch says so in one line (tests/faults/test_run_directory.py).
+    # Long enough that both jobs are usually past their start (imports, Ray's worker). On a machine loaded
+    # enough that one is not, it stops at once, files intact, and its log says so in one line: the
+    # command's own (tests/faults/test_run_directory.py), or the worker's when the signal came during the
+    # imports. The checkpoint after an epoch is checked where one ran, and in
+    # test_sigterm_to_the_sweep_stops_its_running_jobs_cleanly, which waits for both.
     campaign = write_campaign(tmp_path, steps=1_000_000)
     started = time.time()
     output = finish(sweep(campaign, "--jobs", "2", "--budget", "40s"))
@@ -191,8 +194,9 @@ def test_the_budget_stops_running_jobs_cleanly_by_its_end(reference, tmp_path: P
     assert "stopped" in output, output
     for job in ("d1-s0", "d1-s1"):
         log = (runs / "experts" / "toy" / job / "job.log").read_text()
-        assert "stopped by SIGTERM after epoch" in log, log
-        assert (runs / "experts" / "toy" / job / "checkpoint.pt").exists()
+        assert any(f"stopped by SIGTERM {when}" in log for when in ("after epoch", "at once", "while starting")), log
+        if "after epoch" in log:
+            assert (runs / "experts" / "toy" / job / "checkpoint.pt").exists()
     assert elapsed < 40 + 45, output  # Ray's start and stop, and one epoch past the deadline
 
 

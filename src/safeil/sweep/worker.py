@@ -193,6 +193,11 @@ def _run_command(job: Job, roots: Roots, arguments: Sequence[str], deadline: Dea
                 process.send_signal(signal.SIGTERM)
                 signalled = True
             time.sleep(POLL_SECONDS)
+        if signalled and process.returncode < 0:  # killed while starting, before it handles the signal itself
+            log.write(
+                f"stopped by {signal.Signals(-process.returncode).name} while starting, before its first epoch; "
+                "files written so far are intact\n"
+            )
     code = process.returncode if process.returncode >= 0 else 128 - process.returncode  # killed by a signal
     if evaluation:
         if code == 0:
