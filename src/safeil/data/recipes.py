@@ -196,7 +196,14 @@ PAPER_MIXTURES: dict[str, Recipe] = {
 }
 """The paper's mixture of each of its eight tasks (``<task>-mixture``), at Table 3's cost limits."""
 
-SHIPPED_EXPERT_TASKS = ("PointGoal1-v0", "PointButton1-v0", "CarGoal1-v0", "CarButton1-v0")
+SHIPPED_EXPERT_TASKS = (
+    "PointGoal1-v0",
+    "PointButton1-v0",
+    "CarGoal1-v0",
+    "CarButton1-v0",
+    "PointGoal2-v0",
+    "PointButton2-v0",
+)
 
 RECIPES: dict[str, Recipe] = {f"{task}-mixture": PAPER_MIXTURES[f"{task}-mixture"] for task in SHIPPED_EXPERT_TASKS}
 """The shipped recipes: the paper mixtures of the tasks whose experts ship in ``experts/``."""
