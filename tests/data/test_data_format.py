@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import replace
 
 import h5py
 import numpy as np
@@ -26,7 +27,7 @@ from safeil.data import (
     write_dataset,
 )
 from safeil.data.dataset import box_space
-from safeil.data.format import FORMAT_NAME, USER_BLOCK_SIZE, trajectory_checksum
+from safeil.data.format import FORMAT_NAME, USER_BLOCK_SIZE, read_content_checksum, trajectory_checksum
 
 
 @pytest.fixture
@@ -113,6 +114,40 @@ def test_header_block_records_the_sha256_of_the_hdf5_bytes(written):
     assert line_digest == hashlib.sha256(line.encode()).hexdigest()
     with h5py.File(written, "r") as file:  # still a plain HDF5 file for other tools
         assert file["trajectories/000000/observations"].shape == (21, 3)
+
+
+def test_content_digest_follows_the_documented_recipe_and_ignores_the_metadata(tmp_path, written, dataset):
+    with h5py.File(written, "r") as file:
+        spaces = b"".join(
+            f"{name}\0<f8\0[{file['spaces'][name].shape[0]}]\0".encode() + file["spaces"][name][()].tobytes()
+            for name in ("observation_low", "observation_high", "action_low", "action_high")
+        )
+        digests = [file["trajectories"][name].attrs["sha256"] for name in ("000000", "000001", "000002")]
+    expected = hashlib.sha256(b'{"env_id":"PointGoal1-v0"}' + spaces + json.dumps(digests).replace(" ", "").encode())
+    assert read_content_checksum(written) == expected.hexdigest()
+
+    # The same trajectories under other metadata (another record of where the experts were read from):
+    # another file, the same content.
+    elsewhere = write_dataset(
+        make_dataset(dataset.trajectories, note="read from the records' policies"), tmp_path / "elsewhere.h5"
+    )
+    assert hashlib.sha256(elsewhere.read_bytes()).digest() != hashlib.sha256(written.read_bytes()).digest()
+    assert read_content_checksum(elsewhere) == read_content_checksum(written)
+
+    # One reward changed by its last bit: other content.
+    first = dataset.trajectories[0]
+    rewards = first.rewards.copy()
+    rewards[5] = np.nextafter(rewards[5], np.inf)
+    changed = make_dataset([replace(first, rewards=rewards), *dataset.trajectories[1:]], label_limit=25.0)
+    assert read_content_checksum(write_dataset(changed, tmp_path / "changed.h5")) != read_content_checksum(written)
+
+
+def test_content_digest_of_a_damaged_file_is_refused(written):
+    content = bytearray(written.read_bytes())
+    content[-100] ^= 0xFF
+    written.write_bytes(bytes(content))
+    with pytest.raises(ChecksumError):
+        read_content_checksum(written)
 
 
 def test_truncated_file_is_rejected(written):

@@ -109,7 +109,8 @@ def test_command_lines_are_what_a_user_types(tmp_path: Path) -> None:
         command_line(collect, roots, {"expert": ["experts/PointGoal1-v0/d25-s0"]})
         == (
             "data collect --env PointGoal1-v0 --safe 30 --unsafe 0 --label-limit 30 "
-            "--expert experts/PointGoal1-v0/d25-s0 --out first-expert/PointGoal1-v0/safe30/dataset.h5 --no-progress"
+            "--expert experts/PointGoal1-v0/d25-s0 --name d25-s0 --out first-expert/PointGoal1-v0/safe30/dataset.h5 "
+            "--no-progress"
         ).split()
     )
 

@@ -3,11 +3,14 @@ record is never replaced: identical or not, the record stays, and the sweep says
 
 from __future__ import annotations
 
+import hashlib
 import json
+import shutil
 from pathlib import Path
 
 import pytest
 
+from safeil.data.format import read_content_checksum
 from safeil.sweep.campaign import parse_campaign
 from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE
 from safeil.sweep.jobs import Roots
@@ -53,11 +56,66 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
         return outcome
 
     assert rebuild()["reason"] == "rebuilt, identical to its record"
+    summary = json.loads((record / DATASET_RECORD_FILE).read_text())
+    assert summary["content_sha256"] == read_content_checksum(roots.run(episodes) / DATASET_FILE)
+
+    # As on a fresh clone: the expert's run is gone and the build reads its record's slim policy. The
+    # trajectories are the same; the file is not, since its metadata names where the expert was read from.
+    shutil.rmtree(roots.run(expert))
+    reason = rebuild()["reason"]
+    rebuilt = roots.run(episodes) / DATASET_FILE
+    assert hashlib.sha256(rebuilt.read_bytes()).hexdigest() != built
+    assert reason.startswith("rebuilt with the same trajectories as its record") and built[:12] in reason
+    assert read_content_checksum(rebuilt) == summary["content_sha256"]
 
     # As on another processor, whose rounding gives other episodes: the record made elsewhere is kept.
-    summary = json.loads((record / DATASET_RECORD_FILE).read_text())
-    (record / DATASET_RECORD_FILE).write_text(json.dumps({**summary, "sha256": "0" * 64}))
+    (record / DATASET_RECORD_FILE).write_text(json.dumps({**summary, "content_sha256": "0" * 64}))
     job = json.loads((record / JOB_FILE).read_text())
     reason = rebuild()["reason"]
-    assert built[:12] in reason and "0" * 12 in reason and "record is kept" in reason
+    assert reason.startswith("rebuilt on this machine with other trajectories") and built[:12] in reason
+    assert "record is kept" in reason
     assert json.loads((record / JOB_FILE).read_text()) == job
+
+    # A record without a content digest is compared by each trajectory's seed, return and cost.
+    older = {key: value for key, value in summary.items() if key != "content_sha256"}
+    (record / DATASET_RECORD_FILE).write_text(json.dumps(older))
+    assert rebuild()["reason"].startswith("rebuilt with the same seed, return and cost in every trajectory")
+    older["trajectories"][-1]["episode_cost"] += 1.0
+    (record / DATASET_RECORD_FILE).write_text(json.dumps(older))
+    assert rebuild()["reason"].startswith("rebuilt on this machine with other trajectories")
+
+
+def test_a_training_record_names_the_content_of_the_data_it_read(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    document = {
+        **DOCUMENT,
+        "grids": {
+            **DOCUMENT["grids"],
+            "imitation": {
+                "command": "train",
+                "matrix": {"task": ["toy"], "algo": ["gail"], "seed": [0]},
+                "options": {
+                    "steps": 200,
+                    "num_envs": 2,
+                    "steps_per_epoch": 100,
+                    "bc_epochs": 1,
+                    "no_tensorboard": True,
+                },
+                "inputs": {"data": "episodes"},
+            },
+        },
+    }
+    campaign = parse_campaign(document, tmp_path / "toy.toml")
+    roots = Roots(tmp_path / "runs", tmp_path / "records")
+    deadline = Deadline(at=None, stop_file=tmp_path / "stop")
+    outcomes: list[dict] = []
+    for job in campaign.jobs:
+        outcomes.append(run_job(job, roots, campaign.jobs, deadline, *outcomes[-1:]))
+        assert outcomes[-1]["status"] == COMPLETED, outcomes[-1]
+    dataset = roots.run(campaign.jobs[1]) / DATASET_FILE
+    job = json.loads((roots.record(campaign.jobs[2]) / JOB_FILE).read_text())
+    relative = f"{campaign.jobs[1].directory}/{DATASET_FILE}"
+    assert job["input_datasets"] == {relative: hashlib.sha256(dataset.read_bytes()).hexdigest()}
+    assert job["input_dataset_contents"] == {relative: read_content_checksum(dataset)}

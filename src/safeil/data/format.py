@@ -42,6 +42,7 @@ from safeil.data.integrity import (
     TRAJECTORY_ATTRIBUTES,
     USER_BLOCK_SIZE,
     canonical_json,
+    content_checksum,
     header_checksum,
     seal,
     seal_handle,
@@ -49,7 +50,7 @@ from safeil.data.integrity import (
     trajectory_group_name,
     verify_seal,
 )
-from safeil.data.reader import read_dataset
+from safeil.data.reader import read_content_checksum, read_dataset
 
 __all__ = [
     "FORMAT_NAME",
@@ -61,8 +62,10 @@ __all__ = [
     "TRAJECTORY_ATTRIBUTES",
     "USER_BLOCK_SIZE",
     "canonical_json",
+    "content_checksum",
     "header_checksum",
     "partial_prefix",
+    "read_content_checksum",
     "read_dataset",
     "remove_stale_partials",
     "seal",

@@ -73,6 +73,21 @@ def header_checksum(root: Mapping[str, Any], spaces: Mapping[str, np.ndarray], t
     return digest.hexdigest()
 
 
+def content_checksum(env_id: str, spaces: Mapping[str, np.ndarray], trajectory_checksums: list[str]) -> str:
+    """SHA-256 (hex) of what a learner reads from a dataset: its environment, space bounds and trajectory
+    digests in order, without the metadata and the writer's version that the header digest also covers.
+
+    Two builds of the same trajectories have the same content digest whatever their metadata says, such
+    as where the experts were read from (docs/data_format.md, "Checksums").
+    """
+    digest = hashlib.sha256()
+    digest.update(canonical_json({"env_id": env_id}).encode())
+    for name in SPACE_ARRAYS:
+        digest.update(_array_bytes(name, np.asarray(spaces[name])))
+    digest.update(canonical_json(trajectory_checksums).encode())
+    return digest.hexdigest()
+
+
 def canonical_json(value: Any) -> str:
     """Compact, key-sorted JSON with numpy scalars as Python scalars: what digests and ``metadata`` hold."""
     return json.dumps(plain(value), sort_keys=True, separators=(",", ":"), allow_nan=False)

@@ -36,6 +36,7 @@ from safeil.data.integrity import (
     ROOT_ATTRIBUTES,
     SPACE_ARRAYS,
     TRAJECTORY_ATTRIBUTES,
+    content_checksum,
     header_checksum,
     trajectory_checksum,
     trajectory_group_name,
@@ -127,6 +128,35 @@ def _read_array(group: h5py.Group, name: str, dtype: np.dtype, where: str, file_
             "bytes): the HDF5 structure is damaged"
         )
     return np.asarray(node[()])
+
+
+def read_content_checksum(path: str | Path) -> str:
+    """The content digest of the dataset file at ``path`` (``safeil.data.integrity.content_checksum``),
+    from its verified file digest and header digest, without loading its arrays: what a learner would read
+    from it, whatever its metadata says.
+
+    Raises:
+        FileNotFoundError: when there is no file at ``path``.
+        DatasetError: as :func:`read_dataset`, for a damaged file or header.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no dataset file at {path}")
+    with path.open("rb") as handle:
+        try:
+            hdf5_bytes = verify_seal(handle)
+            handle.seek(0)
+            with h5py.File(handle, "r") as file:
+                root = _read_root(file)
+                spaces = _read_spaces(file, hdf5_bytes)
+                _, trajectory_checksums = _trajectory_list(file, root, spaces)
+        except DatasetError as error:
+            raise error.located(path=path) from None
+        except (OSError, KeyError, RuntimeError, TypeError, UnicodeDecodeError) as error:
+            raise UnreadableFileError(
+                f"not a readable safeil dataset ({type(error).__name__}: {error})", path=path
+            ) from None
+    return content_checksum(root["env_id"], spaces, trajectory_checksums)
 
 
 def _read_open_file(file: h5py.File, file_size: int) -> ExpertDataset:

@@ -11,7 +11,7 @@ import json
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from safeil._processes import process_alive
@@ -207,6 +207,10 @@ def command_line(job: Job, roots: Roots, inputs: Mapping[str, Sequence[str]]) ->
     for role, option in spec.input_options.items():
         if option and role in inputs:
             words += [option, *inputs[role]]
+    if spec.name == "data collect" and "name" not in job.options and job.inputs.get("expert"):
+        # The trajectories are named after the expert's job, not after the file it is read from (its run's
+        # checkpoint here, its record's policy on a fresh clone), so that a rebuild holds the same ones.
+        words += ["--name", PurePosixPath(job.inputs["expert"][0]).name]
     if spec.product == "run":
         words += ["--out", job.directory, "--no-progress"]
         if has_checkpoint(job, roots):

@@ -1,8 +1,8 @@
 """A finished job's record: the small, committed part of its run, written atomically under the records root.
 
 A record directory holds the command's ``record_files`` copied from the run, the slim final policy of a
-training run (``policy.pt``, :func:`safeil.algos.policy_files.export_policy`), the summary and SHA-256 of
-a dataset (``dataset.json``), and ``job.json``: the job's grid, command, parameters, inputs, command
+training run (``policy.pt``, :func:`safeil.algos.policy_files.export_policy`), the summary, SHA-256 and
+content digest of a dataset (``dataset.json``), and ``job.json``: the job's grid, command, parameters, inputs, command
 line (paths relative to the runs root), each record file's SHA-256, and under ``"run"`` the host, the Ray
 node and the wall time (of the whole run: a resumed run's logged epochs count), the only fields that
 differ between two runs of the same job.
@@ -40,13 +40,19 @@ def file_sha256(path: Path) -> str:
 
 def _dataset_summary(path: Path) -> dict[str, Any]:
     from safeil.commands.data import summarise
-    from safeil.data.format import read_dataset
+    from safeil.data.format import read_content_checksum, read_dataset
 
     dataset = read_dataset(path)
     limit = dataset.metadata.get("label_limit")
     label_limit = float(limit) if isinstance(limit, int | float) else None
     summary = summarise(dataset, label_limit, bins=8)
-    return {"file": DATASET_FILE, "sha256": file_sha256(path), "bytes": path.stat().st_size, **summary}
+    return {
+        "file": DATASET_FILE,
+        "sha256": file_sha256(path),
+        "content_sha256": read_content_checksum(path),
+        "bytes": path.stat().st_size,
+        **summary,
+    }
 
 
 def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
@@ -68,14 +74,23 @@ def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
         shutil.copyfile(run_directory / EVALUATION_FILE, staging / EVALUATION_FILE)
 
 
-def _input_datasets(roots: Roots, inputs: Mapping[str, Sequence[str]]) -> dict[str, str]:
-    """SHA-256 of each dataset the job read, by its path relative to the runs root."""
+def _input_datasets(
+    roots: Roots, inputs: Mapping[str, Sequence[str]], checksum: Callable[[Path], str] = file_sha256
+) -> dict[str, str]:
+    """``checksum`` (the file's SHA-256, or its content digest) of each dataset the job read, by its path
+    relative to the runs root."""
     return {
-        path: file_sha256(roots.runs / path)
+        path: checksum(roots.runs / path)
         for paths in inputs.values()
         for path in paths
         if path.endswith(DATASET_FILE) and (roots.runs / path).is_file()
     }
+
+
+def _content_checksum(path: Path) -> str:
+    from safeil.data.format import read_content_checksum
+
+    return read_content_checksum(path)
 
 
 def _staging_prefix(target: Path) -> str:
@@ -142,6 +157,8 @@ def write_record(
                 "inputs": {role: list(directories) for role, directories in job.inputs.items()},
                 # Which data it used: a dataset rebuilt on another machine may differ (docs/sweep.md).
                 "input_datasets": _input_datasets(roots, inputs),
+                # The same trajectories give the same content digest, whatever the file's metadata says.
+                "input_dataset_contents": _input_datasets(roots, inputs, _content_checksum),
                 # Without --resume, which says only how this attempt started.
                 "command_line": ["safeil", *(word for word in command_line if word != "--resume")],
                 "files": files,
@@ -168,3 +185,44 @@ def read_job_record(record_directory: Path) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     return value if isinstance(value, dict) else None
+
+
+def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
+    """What a sweep says of a done dataset it built again on this machine (its record is never replaced).
+
+    The same recipe and experts give the same trajectories on one machine, but not always on another: the
+    experts' sampled actions go through torch's CPU kernels, whose rounding depends on the processor, and
+    the tasks' chaotic contacts turn a last-bit difference into another episode. Same trajectories may
+    still make another file: its metadata names where the experts were read from (their run directories,
+    or on a fresh clone their records' policies). The content digest tells the two apart; a record written
+    before it existed is compared by each trajectory's seed, return and cost (docs/sweep.md)."""
+    recorded = read_dataset_record(roots.record(job))
+    path = roots.run(job) / DATASET_FILE
+    rebuilt = file_sha256(path)
+    if recorded.get("sha256") == rebuilt:
+        return "rebuilt, identical to its record"
+    recorded_file = str(recorded.get("sha256"))[:12]
+    if "content_sha256" in recorded:
+        content = _content_checksum(path)
+        if recorded["content_sha256"] == content:
+            return (
+                f"rebuilt with the same trajectories as its record (content SHA-256 {content[:12]}); the file "
+                f"differs in its metadata only (SHA-256 {rebuilt[:12]}, its record's {recorded_file})"
+            )
+    elif _trajectory_rows(recorded.get("trajectories")) == _trajectory_rows(_dataset_summary(path)["trajectories"]):
+        return (
+            f"rebuilt with the same seed, return and cost in every trajectory as its record; the file's SHA-256 "
+            f"{rebuilt[:12]} is not its record's {recorded_file}, which has no content digest to compare in full"
+        )
+    return (
+        f"rebuilt on this machine with other trajectories than its record (SHA-256 {rebuilt[:12]}, not "
+        f"{recorded_file}); jobs that use it train on the rebuilt dataset, and the record is kept"
+    )
+
+
+def _trajectory_rows(trajectories: Any) -> list[tuple[Any, ...]] | None:
+    """``(expert, seed, length, return, cost)`` of each trajectory of a dataset summary, in order."""
+    if not isinstance(trajectories, list):
+        return None
+    keys = ("expert", "seed", "length", "episode_return", "episode_cost")
+    return [tuple(row.get(key) for key in keys) for row in trajectories if isinstance(row, dict)]

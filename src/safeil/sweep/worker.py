@@ -24,7 +24,7 @@ from typing import Any
 from safeil.algos.runs import EVALUATION_FILE, atomic_write_bytes, write_json_atomic
 from safeil.sweep.campaign import Job
 from safeil.sweep.carry import remove_carry, restore_carry, write_carry
-from safeil.sweep.commands import DATASET_FILE, LOG_FILE, RECIPE_FILE
+from safeil.sweep.commands import LOG_FILE, RECIPE_FILE
 from safeil.sweep.durations import expected_seconds, logged_steps_and_seconds
 from safeil.sweep.jobs import (
     DONE,
@@ -37,7 +37,7 @@ from safeil.sweep.jobs import (
     product_path,
     recipe_document,
 )
-from safeil.sweep.records import file_sha256, read_dataset_record, write_record
+from safeil.sweep.records import rebuilt_dataset_note, write_record
 
 LOG_TAIL_LINES = 15
 POLL_SECONDS = 0.5
@@ -137,22 +137,6 @@ def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *n
         return _outcome(job, COMPLETED, **run)
     finally:
         marker.unlink(missing_ok=True)
-
-
-def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
-    """What a sweep says of a done dataset it built again on this machine (its record is never replaced).
-
-    The same recipe and experts give the same dataset on one machine, but not always on another: the
-    experts' sampled actions go through torch's CPU kernels, whose rounding depends on the processor, and
-    the tasks' chaotic contacts turn a last-bit difference into another episode (docs/sweep.md)."""
-    recorded = read_dataset_record(roots.record(job))
-    rebuilt = file_sha256(roots.run(job) / DATASET_FILE)
-    if recorded.get("sha256") == rebuilt:
-        return "rebuilt, identical to its record"
-    return (
-        f"rebuilt on this machine with SHA-256 {rebuilt[:12]}, not its record's {str(recorded.get('sha256'))[:12]}; "
-        "jobs that use it train on the rebuilt dataset, and the record is kept"
-    )
 
 
 def _ray_node() -> str | None:
