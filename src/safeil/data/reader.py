@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import h5py
 import numpy as np
@@ -43,6 +44,8 @@ from safeil.data.integrity import (
     verify_seal,
 )
 
+_Read = TypeVar("_Read")
+
 
 def read_dataset(path: str | Path) -> ExpertDataset:
     """Read and fully validate the dataset at ``path``; nothing is returned from a damaged file.
@@ -53,6 +56,12 @@ def read_dataset(path: str | Path) -> ExpertDataset:
             ``UnreadableFileError``, ``SchemaError``, ``ChecksumError``, ``ShapeError``, ``LengthError``,
             ``NonFiniteError``, ``BoundsError``, ``MetadataError``), naming the file and the trajectory.
     """
+    return _read_verified(Path(path), _read_open_file)
+
+
+def _read_verified(path: Path, read: Callable[[h5py.File, int], _Read]) -> _Read:
+    """``read(file, hdf5_bytes)`` on the HDF5 file at ``path`` once its file digest verifies, with every
+    failure raised as the ``DatasetError`` that names the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset file at {path}")
@@ -70,7 +79,7 @@ def read_dataset(path: str | Path) -> ExpertDataset:
             raise UnreadableFileError(f"not a readable HDF5 file ({error})", path=path) from None
         try:
             with file:
-                return _read_open_file(file, hdf5_bytes)
+                return read(file, hdf5_bytes)
         except DatasetError as error:
             raise error.located(path=path) from None
         except (OSError, KeyError, RuntimeError, TypeError, UnicodeDecodeError) as error:
@@ -139,23 +148,13 @@ def read_content_checksum(path: str | Path) -> str:
         FileNotFoundError: when there is no file at ``path``.
         DatasetError: as :func:`read_dataset`, for a damaged file or header.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no dataset file at {path}")
-    with path.open("rb") as handle:
-        try:
-            hdf5_bytes = verify_seal(handle)
-            handle.seek(0)
-            with h5py.File(handle, "r") as file:
-                root = _read_root(file)
-                spaces = _read_spaces(file, hdf5_bytes)
-                _, trajectory_checksums = _trajectory_list(file, root, spaces)
-        except DatasetError as error:
-            raise error.located(path=path) from None
-        except (OSError, KeyError, RuntimeError, TypeError, UnicodeDecodeError) as error:
-            raise UnreadableFileError(
-                f"not a readable safeil dataset ({type(error).__name__}: {error})", path=path
-            ) from None
+    return _read_verified(Path(path), _content_of_open_file)
+
+
+def _content_of_open_file(file: h5py.File, file_size: int) -> str:
+    root = _read_root(file)
+    spaces = _read_spaces(file, file_size)
+    _, trajectory_checksums = _trajectory_list(file, root, spaces)
     return content_checksum(root["env_id"], spaces, trajectory_checksums)
 
 
