@@ -62,7 +62,6 @@ def read_dataset(path: str | Path) -> ExpertDataset:
 def _read_verified(path: Path, read: Callable[[h5py.File, int], _Read]) -> _Read:
     """``read(file, hdf5_bytes)`` on the HDF5 file at ``path`` once its file digest verifies, with every
     failure raised as the ``DatasetError`` that names the file."""
-    path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset file at {path}")
     with path.open("rb") as handle:
@@ -151,9 +150,9 @@ def read_content_checksum(path: str | Path) -> str:
     return _read_verified(Path(path), _content_of_open_file)
 
 
-def _content_of_open_file(file: h5py.File, file_size: int) -> str:
+def _content_of_open_file(file: h5py.File, hdf5_bytes: int) -> str:
     root = _read_root(file)
-    spaces = _read_spaces(file, file_size)
+    spaces = _read_spaces(file, hdf5_bytes)
     _, trajectory_checksums = _trajectory_list(file, root, spaces)
     return content_checksum(root["env_id"], spaces, trajectory_checksums)
 
