@@ -33,7 +33,7 @@ typecheck: $(STAMP)
 
 # Every test, the short learning tests (marked slow) included; `make unit` skips those.
 tests: $(STAMP)
-	$(BIN)/python -m pytest -q -rs -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -q -rs -n 2 --dist loadgroup --durations=15
 
 unit: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not slow"
