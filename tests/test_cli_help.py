@@ -93,3 +93,66 @@ def test_envs_table_is_whole_when_piped():
     ).stdout
     assert "cost_vases_contact, cost_vases_velocity" in text  # the widest cell, not cut to "…"
     assert "…" not in text
+
+
+def test_the_registry_names_every_command_module_and_its_summary_is_the_commands_help():
+    import pkgutil
+
+    import safeil.commands
+    from safeil.commands._registry import COMMANDS
+
+    modules = {info.name for info in pkgutil.iter_modules(safeil.commands.__path__) if not info.name.startswith("_")}
+    assert sorted(command.module for command in COMMANDS.values()) == sorted(modules)
+    (subcommands,) = [action for action in build_parser()._actions if isinstance(action, argparse._SubParsersAction)]
+    assert list(subcommands.choices) == list(COMMANDS)
+    helps = {choice.dest: choice.help for choice in subcommands._choices_actions}
+    assert helps == {name: command.summary for name, command in COMMANDS.items()}
+
+
+# In a fresh interpreter: what `safeil ARGS` prints, its exit status, and which heavy libraries it imported.
+_FRESH_CLI = """
+import contextlib, io, json, sys
+from safeil.cli import main
+out, err = io.StringIO(), io.StringIO()
+with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+    try:
+        status = main(sys.argv[1:])
+    except SystemExit as exit:
+        status = exit.code
+print(json.dumps({"status": status, "out": out.getvalue(), "err": err.getvalue(),
+                  "imported": sorted(name for name in ("torch", "scipy", "ray") if name in sys.modules)}))
+"""
+
+
+def _fresh_cli(*arguments: str) -> dict:
+    import json
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-c", _FRESH_CLI, *arguments]
+    finished = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert finished.returncode == 0, finished.stderr
+    return json.loads(finished.stdout)
+
+
+def test_top_level_help_prints_the_full_parsers_help_without_importing_torch():
+    answer = _fresh_cli("--help")
+    assert answer["status"] == 0
+    assert answer["imported"] == []
+    assert answer["out"] == build_parser().format_help()
+
+
+def test_a_mistyped_command_is_refused_with_every_choice_without_importing_torch():
+    answer = _fresh_cli("--debug", "trian", "--steps", "5")
+    assert answer["status"] == 2
+    assert answer["imported"] == []
+    assert "invalid choice: 'trian'" in answer["err"]
+    from safeil.commands._registry import COMMANDS
+
+    assert all(f"'{name}'" in answer["err"] for name in COMMANDS)
+
+
+def test_a_command_after_a_global_option_gets_its_own_full_parser():
+    answer = _fresh_cli("--debug", "eval", "--help")
+    assert answer["status"] == 0
+    assert "--episodes" in answer["out"] and "--stochastic" in answer["out"]

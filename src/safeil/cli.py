@@ -1,30 +1,25 @@
-"""The ``safeil`` command line. Each command lives in ``safeil.commands.<name>`` and exposes
-``register(subparsers)``; this module only assembles them."""
+"""The ``safeil`` command line. Each command lives in a module of ``safeil.commands`` (named in
+``safeil.commands._registry``) and exposes ``register(subparsers)``; this module only assembles them."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
 import os
-import pkgutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 
-import safeil.commands
 from safeil._gl_backend import RenderingUnavailableError
 from safeil.algos.interrupts import RunInterrupted, Stopped, stop_on_signals
 from safeil.algos.run_lock import RunLockedError
 from safeil.commands._arguments import HelpFormatter
+from safeil.commands._registry import COMMANDS
 
 
-def command_modules() -> list[str]:
-    """Names of the modules in ``safeil.commands``; each one adds its subcommand(s).
-
-    Modules whose name starts with an underscore are shared helpers, not commands."""
-    return sorted(info.name for info in pkgutil.iter_modules(safeil.commands.__path__) if not info.name.startswith("_"))
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The ``safeil`` parser. ``commands`` names the subcommands to build in full (None: all of them); each
+    other one is a stub with its summary line, enough for ``safeil --help`` and for the "invalid choice"
+    error, so that answering those imports no command module (and no torch)."""
     parser = argparse.ArgumentParser(
         prog="safeil",
         description="Safe imitation learning with a prescribed safety constraint (LGAIL).",
@@ -33,10 +28,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true", help="show the traceback of a failure (also: SAFEIL_DEBUG=1)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
-    for name in command_modules():
-        module = importlib.import_module(f"safeil.commands.{name}")
-        module.register(subparsers)
+    for name, command in COMMANDS.items():
+        if commands is None or name in commands:
+            importlib.import_module(f"safeil.commands.{command.module}").register(subparsers)
+        else:
+            subparsers.add_parser(name, help=command.summary, add_help=False)
     return parser
+
+
+def requested_command(argv: Sequence[str]) -> str | None:
+    """The subcommand that ``argv`` runs: its first word that is not an option (``--debug`` takes no value)."""
+    return next((word for word in argv if not word.startswith("-")), None)
 
 
 def mujoco_import_problem() -> str | None:
@@ -52,8 +54,9 @@ def mujoco_import_problem() -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     from threadpoolctl import threadpool_limits
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser([command] if (command := requested_command(words)) in COMMANDS else [])
+    args = parser.parse_args(words)
     if args.debug or os.environ.get("SAFEIL_DEBUG") == "1":
         with threadpool_limits(limits=1, user_api="blas"):
             return int(args.handler(args) or 0)

@@ -18,7 +18,7 @@ from safeil.report.curves import plot_learning_curves
 
 
 def run_report(argv: Sequence[str]) -> int:
-    """The ``report`` subcommand alone (what ``safeil.cli.main`` does, without importing every command)."""
+    """The ``report`` subcommand alone, registered as ``safeil.cli.main`` registers it."""
     parser = argparse.ArgumentParser(prog="safeil")
     report.register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["report", *argv])

@@ -16,12 +16,13 @@ from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import non_negative_int as _count
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import seed as _seed
+from safeil.commands._registry import COMMANDS
 
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "data",
-        help="expert datasets: collect, merge, select, info, build-recipe, recipe, export-minari, import-minari",
+        help=COMMANDS["data"].summary,
         description="Expert trajectory datasets (HDF5, documented in docs/data_format.md).",
     )
     commands = parser.add_subparsers(dest="data_command", metavar="SUBCOMMAND")

@@ -22,12 +22,13 @@ from rich.table import Table
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import seed as _seed
 from safeil.commands._console import output_console
+from safeil.commands._registry import COMMANDS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "demo",
-        help="showcase: random and scripted policies on PointGoal1, with costs and throughput",
+        help=COMMANDS["demo"].summary,
         description=__doc__,
         formatter_class=HelpFormatter,
     )

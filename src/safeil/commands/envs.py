@@ -9,12 +9,13 @@ from typing import Any
 from rich.table import Table
 
 from safeil.commands._console import output_console
+from safeil.commands._registry import COMMANDS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "envs",
-        help="list the 27 Safety Gym tasks (ids, observation and action sizes)",
+        help=COMMANDS["envs"].summary,
         description="List the Safety Gym navigation tasks registered with Gymnasium as safeil/<id>.",
     )
     parser.add_argument("--robot", choices=["Point", "Car", "Doggo"], help="only this robot's tasks")

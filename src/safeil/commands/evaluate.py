@@ -15,12 +15,13 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import seed as _seed
+from safeil.commands._registry import COMMANDS
 
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "eval",
-        help="evaluate a trained policy: return and cost mean +- std, fraction within the cost limit",
+        help=COMMANDS["eval"].summary,
         description=(
             "Run a trained policy (a run directory, a checkpoint or a slim policy file; a run that delivered a "
             "policy under --confidence is evaluated on that policy) for --episodes seeded episodes and print the "

@@ -33,6 +33,7 @@ from safeil.commands._config_set import (
     refuse_on_resume,
     with_settings,
 )
+from safeil.commands._registry import COMMANDS
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
 
@@ -46,7 +47,7 @@ def _hidden_sizes(text: str) -> tuple[int, ...]:
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "expert",
-        help="train safe-RL experts",
+        help=COMMANDS["expert"].summary,
         description="Train the safe-RL experts whose trajectories make the datasets (TRPO-Lag, PPO-Lag, CPO, "
         "TRPO-PID), and export a trained policy.",
     )

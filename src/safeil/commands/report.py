@@ -19,6 +19,7 @@ from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import finite_float as _finite
 from safeil.commands._arguments import non_negative_float as _fraction
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._registry import COMMANDS
 from safeil.data.shipped import resolve_dataset
 from safeil.report.curves import BANDS, Band, aggregate_group, plot_learning_curves
 from safeil.report.labels import ordered_algorithms
@@ -30,7 +31,7 @@ from safeil.report.tables import AlgorithmSummary, markdown_table, summarize_eva
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "report",
-        help="learning curves (paper Fig. 2) and a Table 1-style Markdown table from run directories",
+        help=COMMANDS["report"].summary,
         description=(
             "Draw Cost, Cost Rate and Return against environment steps (mean and band over seeds) per "
             "environment and cost limit, and tabulate the final evaluations (evaluation.json) per algorithm."

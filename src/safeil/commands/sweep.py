@@ -18,12 +18,13 @@ from pathlib import Path
 
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import positive_int as _positive_int
+from safeil.commands._registry import COMMANDS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "sweep",
-        help="run a campaign of safeil jobs (experts, datasets, imitation, evaluation) on Ray",
+        help=COMMANDS["sweep"].summary,
         description=__doc__,
         formatter_class=HelpFormatter,
     )

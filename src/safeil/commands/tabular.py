@@ -17,6 +17,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._config_arguments import add_config_arguments, config_from_arguments
 from safeil.commands._console import output_console
+from safeil.commands._registry import COMMANDS
 from safeil.tabular.study import StudyConfig, count_runs, format_table, plot_study, run_study, write_record
 
 
@@ -24,7 +25,7 @@ def register(subparsers: Any) -> None:
     """Add the ``tabular`` subcommand to the ``safeil`` CLI."""
     parser = subparsers.add_parser(
         "tabular",
-        help="verify Theorem 1 and Remark 1 numerically with exact tabular LGAIL",
+        help=COMMANDS["tabular"].summary,
         description=(
             "Run Algorithm 1 on a hazard gridworld with exact policy evaluation; plot the optimality gap "
             "against T and K with fitted slopes and the constraint violation of LGAIL and GAIL."

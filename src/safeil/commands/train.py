@@ -29,13 +29,14 @@ from safeil.commands._config_set import (
     refuse_on_resume,
     with_settings,
 )
+from safeil.commands._registry import COMMANDS
 from safeil.commands._resume import extended_steps, given_options, refuse_changed_options, remember_defaults
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "train",
-        help="safe imitation learning (LGAIL, GAIL, RAIL, CGAIL, 2IWIL) from an expert dataset",
+        help=COMMANDS["train"].summary,
         description=__doc__,
         formatter_class=HelpFormatter,
     )

@@ -16,6 +16,7 @@ import numpy as np
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import positive_int as _positive_int
 from safeil.commands._arguments import seed as _seed
+from safeil.commands._registry import COMMANDS
 
 CAMERAS = ("fixedfar", "fixednear", "track")
 
@@ -23,7 +24,7 @@ CAMERAS = ("fixedfar", "fixednear", "track")
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
         "video",
-        help="render a policy's episodes to MP4 or GIF, cost events marked in red",
+        help=COMMANDS["video"].summary,
         description=__doc__,
         formatter_class=HelpFormatter,
     )
