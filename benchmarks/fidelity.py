@@ -57,6 +57,7 @@ from fidelity_report import (  # noqa: E402
 )
 from fidelity_tasks import ALL_TASKS, REPOSITORY, ROBOT_NAMES, TASK_NAMES, WORKER, Job, goal_lidar_start  # noqa: E402
 from reference_policies import OPEN_LOOP_SEQUENCES, fidelity_policy  # noqa: E402
+from reference_pool import ReferencePool  # noqa: E402
 
 __all__ = [
     # The tasks, the statistics and report, and the cost-semantics check live in fidelity_tasks,
@@ -133,25 +134,24 @@ def safeil_episodes(job: Job) -> tuple[list[dict[str, Any]], np.ndarray]:
     return episodes, np.stack(paths)
 
 
-def reference_episodes(python: str, job: Job, scratch: Path) -> tuple[list[dict[str, Any]], np.ndarray]:
-    """The job's episodes in the reference, run by ``reference_worker.py episodes`` under ``python``."""
+def reference_episodes(pool: ReferencePool, job: Job, scratch: Path) -> tuple[list[dict[str, Any]], np.ndarray]:
+    """The job's episodes in the reference, run by ``reference_worker.py episodes`` in one of ``pool``'s
+    workers."""
     out = scratch / f"{job.task}-{job.policy}.npy"
-    command = [python, str(WORKER), "episodes", "--env", f"Safety{job.task}-v0", "--policy", job.spec]
-    command += ["--seeds", *map(str, job.seeds), "--out", str(out)]
+    arguments = ["episodes", "--env", f"Safety{job.task}-v0", "--policy", job.spec]
+    arguments += ["--seeds", *map(str, job.seeds), "--out", str(out)]
     if job.max_steps is not None:
-        command += ["--max-steps", str(job.max_steps)]
-    completed = subprocess.run(command, capture_output=True, text=True, check=False)
-    if completed.returncode != 0:
-        raise RuntimeError(f"reference worker failed on {job.task} {job.policy}: {completed.stderr.strip()[-500:]}")
-    return json.loads(completed.stdout)["episodes"], np.load(out, allow_pickle=False)
+        arguments += ["--max-steps", str(job.max_steps)]
+    return pool.run(arguments)["episodes"], np.load(out, allow_pickle=False)
 
 
 def run_jobs(jobs: list[Job], python: str, parallel: int, scratch: Path) -> list[dict[str, Any]]:
-    """Reference jobs on ``parallel`` worker processes while safeil plays the same jobs here."""
+    """Reference jobs on ``parallel`` worker processes (each importing the reference once) while safeil
+    plays the same jobs here."""
     started = time.perf_counter()
     results = []
-    with ThreadPoolExecutor(parallel) as pool:
-        futures: list[Future] = [pool.submit(reference_episodes, python, job, scratch) for job in jobs]
+    with ReferencePool(python, parallel) as reference, ThreadPoolExecutor(parallel) as threads:
+        futures: list[Future] = [threads.submit(reference_episodes, reference, job, scratch) for job in jobs]
         for number, (job, future) in enumerate(zip(jobs, futures, strict=True), start=1):
             ours, ours_paths = safeil_episodes(job)
             theirs, theirs_paths = future.result()

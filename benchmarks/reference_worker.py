@@ -15,6 +15,8 @@ Subcommands:
   throughput  random-action speed of one env (resets counted) plus raw mj_step physics time.
   trace       replay a fixed action file from reset(seed) and save per-step data to an .npz.
   layout      initial layouts (agent pose and every task body) for a list of seeds.
+  serve       many subcommands in one process: one per input line, one JSON line back per line, so that a
+              caller with many short jobs imports the reference once per process, not once per job.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -58,6 +60,7 @@ __all__ = [
     "main",
     "open_loop_action",
     "scripted_goal_policy",
+    "serve",
 ]
 
 
@@ -308,7 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
             "reference venv). Each subcommand prints one JSON object to stdout."
         ),
     )
-    sub = p.add_subparsers(dest="cmd", required=True, metavar="{throughput,trace,layout,episodes,cost-states,evaluate}")
+    commands = "{throughput,trace,layout,episodes,cost-states,evaluate,serve}"
+    sub = p.add_subparsers(dest="cmd", required=True, metavar=commands)
 
     for add in (
         _add_throughput_parser,
@@ -319,6 +323,15 @@ def build_parser() -> argparse.ArgumentParser:
         _add_evaluate_parser,
     ):
         add(sub)
+    sub.add_parser(
+        "serve",
+        help="run many subcommands in this one process: one per stdin line, one JSON line back per line",
+        description=(
+            "Read one subcommand per line from stdin, as a JSON list of its arguments (e.g. "
+            '["episodes", "--env", "SafetyPointGoal1-v0", ...]), and write its JSON object as one line to '
+            'stdout, or {"error": MESSAGE} when it fails. Ends at the end of stdin.'
+        ),
+    )
     return p
 
 
@@ -427,8 +440,40 @@ def _add_evaluate_parser(sub: Any) -> None:
     ev.set_defaults(func=cmd_evaluate)
 
 
+def serve(lines: Iterable[str], parser: argparse.ArgumentParser) -> int:
+    """Run one subcommand per line of ``lines`` (a JSON list of its arguments, e.g. ``["episodes", "--env",
+    ...]``) and write one JSON line per line to stdout: the subcommand's object, or ``{"error": MESSAGE}``
+    when it fails, after which the next line is served. Ends at the end of the input."""
+    for line in lines:
+        if not line.strip():
+            continue
+        try:
+            arguments = json.loads(line)
+            if not isinstance(arguments, list) or not arguments or arguments[0] == "serve":
+                raise ValueError(f"expected a JSON list of a subcommand's arguments other than serve, got {line!r}")
+            with _stdout_to_stderr():
+                parsed = _parse(parser, [str(argument) for argument in arguments])
+                result = parsed.func(parsed)
+        except Exception as error:  # reported to the caller, which names the job
+            result = {"error": f"{type(error).__name__}: {error}"}
+        sys.stdout.write(json.dumps(result) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
+def _parse(parser: argparse.ArgumentParser, arguments: list[str]) -> argparse.Namespace:
+    """``parser.parse_args`` that raises ValueError instead of exiting (for ``serve``)."""
+    try:
+        return parser.parse_args(arguments)
+    except SystemExit:
+        raise ValueError(f"bad arguments {arguments!r} (see the message above on stderr)") from None
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.cmd == "serve":
+        return serve(sys.stdin, parser)
     with _stdout_to_stderr():
         result = args.func(args)
     sys.stdout.write(json.dumps(result) + "\n")

@@ -3,6 +3,8 @@ values; and its quick mode against the reference, where a reference environment 
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import subprocess
 import sys
@@ -103,3 +105,43 @@ def test_fidelity_quick_mode_runs_against_the_reference():
     )
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     assert "Means outside tolerance" in completed.stdout
+
+
+def _toy_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="toy")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    double = sub.add_parser("double")
+    double.add_argument("--value", type=int, required=True)
+    double.set_defaults(func=lambda args: {"doubled": 2 * args.value})
+    fail = sub.add_parser("fail")
+    fail.set_defaults(func=lambda args: 1 / 0)
+    return parser
+
+
+def test_serve_answers_each_line_and_survives_the_failing_ones(capsys):
+    lines = [
+        '["double", "--value", "21"]',
+        "not json",
+        '["fail"]',
+        "",
+        '["serve"]',
+        '["double"]',
+        '["double", "--value", "2"]',
+    ]
+    assert reference_worker.serve(lines, _toy_parser()) == 0
+    answers = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert answers[0] == {"doubled": 42} and answers[-1] == {"doubled": 4}
+    assert len(answers) == 6  # the blank line gets no answer
+    assert answers[2]["error"].startswith("ZeroDivisionError")
+    assert all("error" in answer for answer in answers[1:5])
+
+
+def test_a_pool_names_the_failing_job_and_goes_on_serving():
+    from reference_pool import ReferencePool, ReferenceWorkerError
+
+    # Under this Python the worker starts (it imports the reference only when a subcommand needs it), so
+    # the pool's plumbing is checked without the reference: bad arguments fail in the worker, by name.
+    with ReferencePool(sys.executable, 1) as pool:
+        for _ in range(2):
+            with pytest.raises(ReferenceWorkerError, match=r"failed on \['episodes', '--env'"):
+                pool.run(["episodes", "--env", "SafetyPointGoal1-v0"])
