@@ -28,7 +28,8 @@ import numpy as np
 from safeil.algos.config import config_from_json
 from safeil.algos.delivery import candidate_score, delivered_test, run_safety_test, run_safety_tests
 from safeil.algos.environments import make_env
-from safeil.algos.evaluation import EVALUATION_NUM_ENVS, evaluate_policy, load_policy
+from safeil.algos.evaluation import evaluate_policy, load_policy
+from safeil.algos.evaluation_defaults import EVALUATION_NUM_ENVS
 from safeil.algos.runs import CONFIG_FILE, DELIVERY_FILE, candidate_file, write_json_atomic
 from safeil.rl.confidence import ConfidenceConfig, candidate_epochs
 

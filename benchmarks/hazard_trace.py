@@ -31,7 +31,8 @@ from typing import Any
 import numpy as np
 
 from safeil.algos.environments import make_env
-from safeil.algos.evaluation import EVALUATION_NUM_ENVS, EVALUATION_SEED, evaluate_policy, load_policy
+from safeil.algos.evaluation import evaluate_policy, load_policy
+from safeil.algos.evaluation_defaults import EVALUATION_NUM_ENVS, EVALUATION_SEED
 from safeil.algos.imitation import build_reward_source, imitation_config_from_dict
 from safeil.algos.runs import IMITATION_CONFIG_FILE, load_checkpoint, write_json_atomic
 

@@ -156,3 +156,16 @@ def test_a_command_after_a_global_option_gets_its_own_full_parser():
     answer = _fresh_cli("--debug", "eval", "--help")
     assert answer["status"] == 0
     assert "--episodes" in answer["out"] and "--stochastic" in answer["out"]
+
+
+def test_the_commands_a_user_starts_with_explain_themselves_without_importing_torch():
+    """``safeil train --help`` and its neighbours build their options from configs and defaults that load
+    without torch or scipy (docs/performance.md, "Command start"); the help is the full parser's."""
+    for command in ("train", "eval", "data", "report", "sweep"):
+        answer = _fresh_cli(command, "--help")
+        assert answer["status"] == 0, command
+        assert answer["imported"] == [], command
+        (subcommands,) = [
+            action for action in build_parser()._actions if isinstance(action, argparse._SubParsersAction)
+        ]
+        assert answer["out"] == subcommands.choices[command].format_help(), command

@@ -12,8 +12,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_SEED, EvaluationResult, PolicyMetadata
+from safeil.algos.evaluation import EvaluationResult, PolicyMetadata
 from safeil.algos.evaluation import load_policy as _load_policy
+from safeil.algos.evaluation_defaults import EVALUATION_EPISODES, EVALUATION_SEED
 from safeil.algos.imitation_recipes import IMITATION_RECIPES, RUN_LENGTHS, ImitationRecipe, recipe_confidence
 from safeil.envs.protocol import SafeVectorEnv
 

@@ -14,6 +14,7 @@ import torch
 from safeil import _threads
 from safeil._threads import EPISODE_TORCH_THREADS
 from safeil.algos.config import config_from_json
+from safeil.algos.evaluation_defaults import EVALUATION_SEED
 from safeil.algos.runs import load_checkpoint, resolve_checkpoint
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.rl.networks import GaussianPolicy, PolicySnapshot
@@ -68,15 +69,6 @@ class EvaluationResult:
             "fraction_within_limit": self.fraction_within_limit,
             "cost_limit": self.cost_limit,
         }
-
-
-EVALUATION_SEED = 10_000
-"""Reset seed of the first evaluation episode (episode k: seed + k), unless one is given."""
-EVALUATION_EPISODES = 30
-"""Episodes of a final evaluation (training's and ``safeil eval``'s), unless a number is given."""
-EVALUATION_NUM_ENVS = 10
-"""Episodes ``safeil eval`` plays side by side, unless a number is given (the episodes depend on it: each
-sub-environment draws its action noise from the one generator in turn)."""
 
 
 def evaluate_policy(

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from safeil.algos.config import ALGORITHMS, OnPolicyConfig, config_to_dict
-from safeil.algos.evaluation import EVALUATION_EPISODES
+from safeil.algos.evaluation_defaults import EVALUATION_EPISODES
 from safeil.algos.imitation_recipes import imitation_recipe
 from safeil.algos.imitation_reward import DiscriminatorReward, check_hidden_lidar_blocks, discriminator_columns
 from safeil.algos.runs import (

@@ -29,8 +29,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import torch
-
 # The run directory's file names, defined here only (training, evaluation, report and sweep import them).
 CONFIG_FILE = "config.json"
 PROGRESS_FILE = "progress.csv"
@@ -91,6 +89,8 @@ class CheckpointError(ValueError):
 def encode_checkpoint(state: dict[str, Any]) -> bytes:
     """The file content of a checkpoint: ``CHECKPOINT_MAGIC``, a JSON line with the payload's length and
     SHA-256, then the payload (``torch.save`` of ``state``)."""
+    import torch  # here and below, not with the module: the run-directory names load without torch (the CLI)
+
     buffer = io.BytesIO()
     torch.save(state, buffer)
     payload = buffer.getvalue()
@@ -146,6 +146,8 @@ def _checked_payload(path: Path, content: bytes) -> bytes:
 
 def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
     """Verify and load a checkpoint's ``content`` (read from ``path``, named in errors)."""
+    import torch
+
     payload = _checked_payload(path, content)
     try:
         state = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
@@ -161,6 +163,8 @@ def decode_checkpoint(path: Path, content: bytes) -> dict[str, Any]:
 
 def _non_finite_tensor(value: Any, where: str = "state") -> str | None:
     """The location of the first floating tensor with NaN/inf in a nested state, or None."""
+    import torch
+
     if isinstance(value, torch.Tensor):
         if value.is_floating_point() and not bool(torch.isfinite(value).all()):
             return where

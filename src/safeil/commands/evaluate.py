@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from safeil._threads import EPISODE_TORCH_THREADS
-from safeil.algos.evaluation import EVALUATION_EPISODES, EVALUATION_NUM_ENVS, EVALUATION_SEED
+from safeil.algos.evaluation_defaults import EVALUATION_EPISODES, EVALUATION_NUM_ENVS, EVALUATION_SEED
 from safeil.commands._arguments import HelpFormatter
 from safeil.commands._arguments import non_negative_float as _limit
 from safeil.commands._arguments import positive_int as _positive_int

@@ -152,7 +152,7 @@ def _add_discriminator_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _add_schedule_arguments(parser: argparse.ArgumentParser) -> None:
     """Run length and epochs, the start (behaviour cloning), the seed and the final evaluation."""
-    from safeil.algos.evaluation import EVALUATION_EPISODES
+    from safeil.algos.evaluation_defaults import EVALUATION_EPISODES
     from safeil.algos.imitation_recipes import RUN_LENGTHS
 
     parser.add_argument("--preset", choices=sorted(RUN_LENGTHS), default="full", help="run length preset")

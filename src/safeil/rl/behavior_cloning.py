@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
-from safeil.rl.networks import GaussianPolicy
+if TYPE_CHECKING:  # torch is imported where a clone is trained, so the config loads without it (the CLI's options)
+    import torch
+
+    from safeil.rl.networks import GaussianPolicy
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,8 @@ def clone_behavior(
             f"need matching non-empty [M, D] observations and [M, A] actions, "
             f"got {observations.shape} and {actions.shape}"
         )
+    import torch
+
     inputs = torch.as_tensor(observations, dtype=torch.float32)
     targets = torch.as_tensor(actions, dtype=torch.float32)
     optimizer = torch.optim.Adam(policy.parameters(), lr=config.learning_rate)

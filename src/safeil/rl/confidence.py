@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 SELECTION_SEED = 2**31 - 2**20 + 2**10
 """First reset seed of the selection episodes. Training epochs draw their reset seeds below
@@ -109,8 +108,16 @@ class ConfidenceConfig:
     def test_margin(self, cost_std: float, level: float | None = None) -> float:
         """``t s / sqrt(M)``, with ``t`` the one-sided Student-t quantile t_{level, M - 1}: how far under d0 a
         test's mean cost must fall for its bound at ``level`` (default: the config's, the aim's) to meet d0."""
-        quantile = float(stats.t.ppf(self.level if level is None else level, self.test_episodes - 1))
+        quantile = student_t_quantile(self.level if level is None else level, self.test_episodes - 1)
         return quantile * float(cost_std) / math.sqrt(self.test_episodes)
+
+
+def student_t_quantile(level: float, degrees_of_freedom: int) -> float:
+    """The one-sided Student-t quantile ``t_{level, dof}``. scipy is imported here, not with the module, so
+    that the configs load without it (the CLI's options; docs/performance.md, "Command start")."""
+    from scipy import stats
+
+    return float(stats.t.ppf(level, degrees_of_freedom))
 
 
 def candidate_epochs(num_epochs: int, config: ConfidenceConfig) -> list[int]:
@@ -127,7 +134,7 @@ def upper_confidence_bound(costs: Sequence[float] | np.ndarray, level: float) ->
     values = np.asarray(costs, dtype=np.float64)
     if values.size < 2:
         raise ValueError(f"an upper confidence bound needs at least 2 episodes, got {values.size}")
-    quantile = float(stats.t.ppf(level, values.size - 1))
+    quantile = student_t_quantile(level, values.size - 1)
     return float(values.mean() + quantile * values.std(ddof=1) / math.sqrt(values.size))
 
 

@@ -9,10 +9,12 @@ from __future__ import annotations
 import copy
 from collections import deque
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-import torch
+
+if TYPE_CHECKING:  # torch is imported by the gradient multiplier itself, so the configs load without it
+    import torch
 
 
 class Multiplier(Protocol):
@@ -71,6 +73,8 @@ class GradientMultiplier:
     """
 
     def __init__(self, config: GradientMultiplierConfig) -> None:
+        import torch
+
         self.config = config
         self.parameter = torch.nn.Parameter(torch.tensor(float(config.initial_value), dtype=torch.float64))
         self.optimizer: torch.optim.Optimizer
@@ -84,6 +88,8 @@ class GradientMultiplier:
         return float(self.parameter.detach())
 
     def update(self, mean_episode_cost: float, cost_limit: float) -> float:
+        import torch
+
         _check_inputs(mean_episode_cost, cost_limit)
         self.optimizer.zero_grad()
         loss = -self.parameter * (float(mean_episode_cost) - float(cost_limit))
@@ -98,6 +104,8 @@ class GradientMultiplier:
         return {"value": self.parameter.detach().clone(), "optimizer": copy.deepcopy(self.optimizer.state_dict())}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        import torch
+
         with torch.no_grad():
             self.parameter.copy_(state["value"])
         self.optimizer.load_state_dict(state["optimizer"])
