@@ -158,14 +158,19 @@ def test_a_command_after_a_global_option_gets_its_own_full_parser():
     assert "--episodes" in answer["out"] and "--stochastic" in answer["out"]
 
 
-def test_the_commands_a_user_starts_with_explain_themselves_without_importing_torch():
-    """``safeil train --help`` and its neighbours build their options from configs and defaults that load
-    without torch or scipy (docs/performance.md, "Command start"); the help is the full parser's."""
-    for command in ("train", "eval", "data", "report", "sweep"):
-        answer = _fresh_cli(command, "--help")
+def test_every_commands_help_is_its_full_parsers_without_importing_torch():
+    """Each command's options take their defaults from configs and constants that load without torch, Ray
+    or (but for the tabular study's solver) SciPy (docs/performance.md, "Command start"); its help is the
+    full parser's text."""
+    from safeil.commands._registry import COMMANDS
+
+    (subcommands,) = [action for action in build_parser()._actions if isinstance(action, argparse._SubParsersAction)]
+    for command in [*COMMANDS, "expert train"]:
+        answer = _fresh_cli(*command.split(), "--help")
         assert answer["status"] == 0, command
-        assert answer["imported"] == [], command
-        (subcommands,) = [
-            action for action in build_parser()._actions if isinstance(action, argparse._SubParsersAction)
-        ]
-        assert answer["out"] == subcommands.choices[command].format_help(), command
+        assert answer["imported"] == ([] if command != "tabular" else ["scipy"]), command
+        parser = subcommands.choices[command.split()[0]]
+        if " " in command:
+            (nested,) = [action for action in parser._actions if isinstance(action, argparse._SubParsersAction)]
+            parser = nested.choices[command.split()[1]]
+        assert answer["out"] == parser.format_help(), command

@@ -15,10 +15,8 @@ from safeil.algos.config import (
     config_to_json,
     make_config,
 )
-from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
-from safeil.rl.ppo import PPOConfig
-from safeil.rl.trust_region import TRPOConfig
+from safeil.rl.policy_step_configs import CPOConfig, PPOConfig, TRPOConfig
 
 
 def test_defaults_follow_the_paper_table_5():

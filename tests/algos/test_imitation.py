@@ -24,9 +24,8 @@ from safeil.data.format import write_dataset
 from safeil.envs.toy import ToyGoalVectorEnv
 from safeil.envs.toy_expert import toy_dataset, toy_env
 from safeil.rl.confidence import ConfidenceConfig
-from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
-from safeil.rl.trust_region import TRPOConfig
+from safeil.rl.policy_step_configs import CPOConfig, TRPOConfig
 
 
 def test_variants_differ_only_in_their_configuration(tmp_path: Path) -> None:

@@ -11,7 +11,7 @@ from safeil.algos.config import make_config
 from safeil.algos.evaluation import evaluate_policy, load_policy
 from safeil.algos.onpolicy import train
 from safeil.envs.toy import ToyGoalVectorEnv
-from safeil.rl.ppo import PPOConfig
+from safeil.rl.policy_step_configs import PPOConfig
 
 COST_LIMIT = 1.0
 

@@ -16,10 +16,8 @@ from typing import Any
 
 from safeil.checks import NON_NEGATIVE_FINITE, POSITIVE_INTEGER, SEED, check
 from safeil.rl.confidence import ConfidenceConfig
-from safeil.rl.cpo import CPOConfig
 from safeil.rl.multipliers import GradientMultiplierConfig, PIDMultiplierConfig
-from safeil.rl.ppo import PPOConfig
-from safeil.rl.trust_region import TRPOConfig
+from safeil.rl.policy_step_configs import CPOConfig, PPOConfig, TRPOConfig
 
 PolicyStepConfig = TRPOConfig | PPOConfig | CPOConfig
 MultiplierConfig = GradientMultiplierConfig | PIDMultiplierConfig | None

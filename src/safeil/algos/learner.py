@@ -19,7 +19,7 @@ from safeil.algos.config import OnPolicyConfig, config_to_json
 from safeil.algos.memory import check_training_fits
 from safeil.envs.protocol import SafeVectorEnv
 from safeil.rl.confidence import ConfidenceCostTarget, CostTarget, FixedCostTarget
-from safeil.rl.cpo import CPOConfig, CPOStep
+from safeil.rl.cpo import CPOStep
 from safeil.rl.multipliers import (
     GradientMultiplier,
     GradientMultiplierConfig,
@@ -31,9 +31,10 @@ from safeil.rl.multipliers import (
 from safeil.rl.networks import GaussianPolicy, ValueNetwork
 from safeil.rl.normalization import ObservationNormalizer
 from safeil.rl.policy_step import PolicyStep
-from safeil.rl.ppo import PPOClipStep, PPOConfig
+from safeil.rl.policy_step_configs import CPOConfig, PPOConfig, TRPOConfig
+from safeil.rl.ppo import PPOClipStep
 from safeil.rl.reward_source import RewardSource
-from safeil.rl.trust_region import TRPOConfig, TRPOStep
+from safeil.rl.trust_region import TRPOStep
 
 CHECKPOINT_FORMAT = "safeil-onpolicy-v1"
 

@@ -27,8 +27,8 @@ import torch
 
 from safeil.rl.networks import GaussianPolicy, gaussian_entropy, gaussian_kl, gaussian_log_prob
 from safeil.rl.policy_step import PolicyBatch
+from safeil.rl.policy_step_configs import CPOConfig
 from safeil.rl.trust_region import (
-    TRPOConfig,
     backtracking_line_search,
     conjugate_gradient,
     fisher_subsample,
@@ -118,14 +118,6 @@ def cpo_direction(
     if solution.case == 0:
         return -solution.nu_star * inverse_fisher_b
     return (inverse_fisher_g - solution.nu_star * inverse_fisher_b) / (solution.lambda_star + EPSILON)
-
-
-@dataclass(frozen=True)
-class CPOConfig:
-    """CPO policy step: TRPO's trust-region settings plus nothing else (the constraint value comes
-    from the epoch's episode cost and the trainer's cost limit)."""
-
-    trust_region: TRPOConfig = TRPOConfig()
 
 
 class CPOStep:

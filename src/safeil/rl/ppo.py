@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -10,43 +9,7 @@ import torch
 
 from safeil.rl.networks import GaussianPolicy, gaussian_entropy, gaussian_kl, gaussian_log_prob
 from safeil.rl.policy_step import PolicyBatch
-
-
-@dataclass(frozen=True)
-class PPOConfig:
-    """PPO-clip policy step. Defaults follow OmniSafe's PPO-Lag except the minibatch, which is
-    large (2,048) so that an epoch of 20,000 samples costs 10 Adam steps per pass, not 300."""
-
-    clip_ratio: float = 0.2
-    """epsilon of the clipped surrogate."""
-    learning_rate: float = 3e-4
-    """Adam learning rate of the policy."""
-    update_epochs: int = 10
-    """Passes over the epoch's data."""
-    minibatch_size: int = 2048
-    """Samples per Adam step."""
-    target_kl: float = 0.02
-    """Stop the passes early once the mean KL to the rollout policy exceeds this."""
-    max_grad_norm: float = 40.0
-    """Gradient-norm clip."""
-    entropy_coefficient: float = 0.0
-    """beta of Eq. 18."""
-
-    def __post_init__(self) -> None:
-        if not 0 < self.clip_ratio < 1:
-            raise ValueError(f"clip_ratio must be in (0, 1), got {self.clip_ratio}")
-        if not (np.isfinite(self.learning_rate) and self.learning_rate > 0):
-            raise ValueError(f"learning_rate must be finite and > 0, got {self.learning_rate}")
-        if self.update_epochs < 1:
-            raise ValueError(f"update_epochs must be >= 1, got {self.update_epochs}")
-        if self.minibatch_size < 1:
-            raise ValueError(f"minibatch_size must be >= 1, got {self.minibatch_size}")
-        if not (self.target_kl > 0):
-            raise ValueError(f"target_kl must be > 0, got {self.target_kl}")
-        if not (self.max_grad_norm > 0):
-            raise ValueError(f"max_grad_norm must be > 0, got {self.max_grad_norm}")
-        if not (np.isfinite(self.entropy_coefficient) and self.entropy_coefficient >= 0):
-            raise ValueError(f"entropy_coefficient must be finite and >= 0, got {self.entropy_coefficient}")
+from safeil.rl.policy_step_configs import PPOConfig
 
 
 def ppo_clip_loss(

@@ -19,6 +19,7 @@ import torch
 
 from safeil.rl.networks import GaussianPolicy, gaussian_entropy, gaussian_kl, gaussian_log_prob
 from safeil.rl.policy_step import PolicyBatch
+from safeil.rl.policy_step_configs import TRPOConfig
 
 
 def flat_parameters(parameters: Iterable[torch.Tensor]) -> torch.Tensor:
@@ -138,43 +139,6 @@ def backtracking_line_search(
             return LineSearchResult(step_fraction=fraction, backtracks=backtrack, metrics=metrics)
     set_flat_parameters(parameters, old_parameters)
     return LineSearchResult(step_fraction=0.0, backtracks=max_backtracks, metrics=evaluate())
-
-
-@dataclass(frozen=True)
-class TRPOConfig:
-    """TRPO policy step (paper Table 5 and Eq. 5)."""
-
-    max_kl: float = 0.01
-    """Trust-region radius delta on the mean KL(pi_old || pi_new) (paper Table 5: 0.01)."""
-    conjugate_gradient_iterations: int = 10
-    """CG iterations for F^{-1} g (Baselines and Safety Starter Agents: 10; OmniSafe: 15)."""
-    damping: float = 0.1
-    """Added to the Fisher matrix, F + damping I, for a well-conditioned CG (OmniSafe, Safety
-    Starter Agents: 0.1)."""
-    fisher_fraction: float = 0.2
-    """Fraction of the batch on which Fisher-vector products are estimated (see fisher_subsample)."""
-    line_search_decay: float = 0.8
-    """Backtracking factor of the line search."""
-    line_search_steps: int = 15
-    """Maximum number of line-search trials."""
-    entropy_coefficient: float = 0.0
-    """beta of Eq. 18 (paper Table 5: 0)."""
-
-    def __post_init__(self) -> None:
-        if not (np.isfinite(self.max_kl) and self.max_kl > 0):
-            raise ValueError(f"max_kl must be finite and > 0, got {self.max_kl}")
-        if self.conjugate_gradient_iterations < 1:
-            raise ValueError(f"conjugate_gradient_iterations must be >= 1, got {self.conjugate_gradient_iterations}")
-        if not (np.isfinite(self.damping) and self.damping >= 0):
-            raise ValueError(f"damping must be finite and >= 0, got {self.damping}")
-        if not 0 < self.fisher_fraction <= 1:
-            raise ValueError(f"fisher_fraction must be in (0, 1], got {self.fisher_fraction}")
-        if not 0 < self.line_search_decay < 1:
-            raise ValueError(f"line_search_decay must be in (0, 1), got {self.line_search_decay}")
-        if self.line_search_steps < 1:
-            raise ValueError(f"line_search_steps must be >= 1, got {self.line_search_steps}")
-        if not (np.isfinite(self.entropy_coefficient) and self.entropy_coefficient >= 0):
-            raise ValueError(f"entropy_coefficient must be finite and >= 0, got {self.entropy_coefficient}")
 
 
 def surrogate_objective(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor) -> torch.Tensor:
