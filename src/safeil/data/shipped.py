@@ -109,7 +109,7 @@ def resolve_dataset(reference: str | Path, build: bool = True) -> Path:
     mixture of that recipe (built when missing, with ``build``; else its cache path, which may not exist).
 
     Raises:
-        ValueError: for a shipped mixture whose digest is not that of the shipped recipe of today (the run
+        ValueError: for a shipped mixture whose digest is not that of the current shipped recipe (the run
             trained on another version of the mixture).
     """
     text = str(reference)
