@@ -8,6 +8,17 @@ import numpy as np
 import pytest
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """One torch thread per test process. ``make test`` runs two pytest workers on a 2-core machine, and
+    torch's default (a thread per core) in each oversubscribes the cores: its threads then spin waiting
+    for each other, and a test of small networks runs several times slower (behaviour cloning: 26 s
+    against 3.6 s on one thread beside two training runs). Training and evaluation set their own count
+    (``safeil._threads``); this is the count of the tests' own torch calls."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 class ThreadRecorder:
     """Wraps policies to record torch's thread count at each of their calls (``seen``)."""
 
