@@ -30,7 +30,7 @@ class ReferencePool:
         self._all: list[tuple[subprocess.Popen[str], IO[str]]] = []
         for _ in range(size):
             # stderr goes to a file: the reference warns at length, and an unread pipe would fill and block it.
-            log = tempfile.TemporaryFile("w+")
+            log = tempfile.TemporaryFile("a+")  # appended to, whatever this process reads from it
             process = subprocess.Popen(
                 [python, str(WORKER), "serve"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log, text=True
             )
