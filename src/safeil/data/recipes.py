@@ -201,6 +201,7 @@ SHIPPED_EXPERT_TASKS = (
     "PointButton1-v0",
     "CarGoal1-v0",
     "CarButton1-v0",
+    "DoggoGoal1-v0",
     "PointGoal2-v0",
     "PointButton2-v0",
 )
