@@ -23,9 +23,8 @@ import gymnasium as gym
 import numpy as np
 
 import safeil  # noqa: F401  (registers the environments)
+from reference_pool import WORKER
 from safeil.commands.demo import scripted_goal_policy
-
-WORKER = Path(__file__).with_name("reference_worker.py")
 
 
 def portable_policy(path: Path):  # type: ignore[no-untyped-def]

@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 
 import safeil.envs as safeil_envs
+from reference_pool import WORKER
 
 PAPER_TASKS = (
     "PointGoal1",
@@ -48,7 +49,6 @@ PAPER_TASKS = (
     "PointGoal2",
     "PointButton2",
 )
-WORKER = Path(__file__).with_name("reference_worker.py")
 
 
 def safeil_throughput(task: str, num_envs: int, steps_per_env: int, seed: int) -> float:

@@ -6,11 +6,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from reference_pool import WORKER  # noqa: F401  (re-exported to the fidelity modules)
 from safeil.envs import parse_task_id
 from safeil.envs.robots import ROBOTS
 from safeil.envs.tasks import task_spec
 
-WORKER = Path(__file__).with_name("reference_worker.py")
 REPOSITORY = Path(__file__).resolve().parents[1]
 ROBOT_NAMES = ("Point", "Car", "Doggo")
 TASK_NAMES = ("Goal", "Button", "Push")

@@ -13,6 +13,7 @@ from types import TracebackType
 from typing import IO, Any
 
 WORKER = Path(__file__).with_name("reference_worker.py")
+"""The reference worker script, which every benchmark that plays the reference runs under its Python 3.10."""
 
 
 class ReferenceWorkerError(RuntimeError):
