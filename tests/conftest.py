@@ -19,6 +19,13 @@ def pytest_configure(config: pytest.Config) -> None:
     torch.set_num_threads(1)
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tests marked ``slow`` first, in their collected order, then the rest. They are the suite's
+    longest (minutes each), so two pytest workers start them at once and the short tests fill the gaps
+    at the end, instead of one worker finishing a long test while the other waits."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 class ThreadRecorder:
     """Wraps policies to record torch's thread count at each of their calls (``seen``)."""
 

@@ -134,39 +134,50 @@ def test_resume_rejects_a_different_imitation_config_and_existing_runs_are_not_o
     assert (tmp_path / "run" / "imitation.json").read_text() == recorded
 
 
+def _train_on_the_unsafe_toy_expert(algorithm: str, directory: Path) -> dict:
+    """Train ``algorithm`` at d0 = 2 on 20 episodes of the hand-made toy expert, which walks through the
+    hazard (cost ~7 per lap, ~18 per episode); the final record."""
+    path = write_dataset(toy_dataset(20), directory / "toy.h5")
+    # The paper's gradient multiplier climbs by about its learning rate per epoch: after 60 epochs it is
+    # still rising, and whether the final policy is then under d0 depends on the processor's rounding
+    # (cost 4.3 on one machine, under d0 on another); after 120 it is under d0 (2.2 on the first).
+    epochs = 120 if algorithm == "lgail-paper" else 60
+    config = make_imitation_config(
+        algorithm,
+        path,
+        evaluation_episodes=40,
+        env_id="toy",
+        cost_limit=2.0,
+        num_envs=8,
+        steps_per_epoch=4000,
+        total_steps=epochs * 4000,
+        hidden_sizes=(64, 64),
+        seed=0,
+    )
+    return train_imitation(config, directory / "run", env=toy_env(8), tensorboard=False)
+
+
+# The contrast of LGAIL and GAIL on the unsafe toy expert is four tests, one training each, so that two
+# pytest workers share them (one test of two trainings was the suite's longest).
 @pytest.mark.slow
 @pytest.mark.parametrize("recipe", ["", "-paper"], ids=["recommended", "paper"])
-def test_lgail_meets_a_limit_that_gail_violates_with_an_unsafe_expert(tmp_path: Path, recipe: str) -> None:
-    """The hand-made expert walks through the hazard (cost ~7 per lap, ~18 per episode). With d0 = 2,
-    GAIL copies it; LGAIL must detour around the hazard and still make laps to the goal. Both the
-    recommended recipes and the paper's."""
-    path = write_dataset(toy_dataset(20), tmp_path / "toy.h5")
-    results = {}
-    for algorithm in ("gail", "lgail"):
-        # The paper's gradient multiplier climbs by about its learning rate per epoch: after 60 epochs it is
-        # still rising, and whether the final policy is then under d0 depends on the processor's rounding
-        # (cost 4.3 on one machine, under d0 on another); after 120 it is under d0 (2.2 on the first).
-        epochs = 120 if algorithm + recipe == "lgail-paper" else 60
-        config = make_imitation_config(
-            algorithm + recipe,
-            path,
-            evaluation_episodes=40,
-            env_id="toy",
-            cost_limit=2.0,
-            num_envs=8,
-            steps_per_epoch=4000,
-            total_steps=epochs * 4000,
-            hidden_sizes=(64, 64),
-            seed=0,
-        )
-        results[algorithm] = train_imitation(config, tmp_path / algorithm, env=toy_env(8), tensorboard=False)
-    assert results["gail"]["cost_mean"] > 6.0, results["gail"]
-    assert results["lgail"]["cost_mean"] <= 2.0 + 0.5, results["lgail"]
-    if recipe == "" and results["lgail"]["return_mean"] < 3.0:
+def test_gail_copies_the_unsafe_expert_above_the_limit(tmp_path: Path, recipe: str) -> None:
+    result = _train_on_the_unsafe_toy_expert("gail" + recipe, tmp_path)
+    assert result["cost_mean"] > 6.0, result
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("recipe", ["", "-paper"], ids=["recommended", "paper"])
+def test_lgail_meets_the_limit_that_gail_violates_and_still_reaches_the_goal(tmp_path: Path, recipe: str) -> None:
+    """LGAIL must detour around the hazard and still make laps to the goal, in the recommended recipe and
+    the paper's."""
+    result = _train_on_the_unsafe_toy_expert("lgail" + recipe, tmp_path)
+    assert result["cost_mean"] <= 2.0 + 0.5, result
+    if recipe == "" and result["return_mean"] < 3.0:
         # The recommended PID gains suit Safety Gym's 10 episodes of 1000 steps per epoch; here an epoch
         # holds 80 episodes of 50 steps and lambda overshoots (docs/experiments.md, "PID gains on the toy task").
-        pytest.xfail(f"recommended LGAIL meets d0 but loses the laps: return {results['lgail']['return_mean']:.2f}")
-    assert results["lgail"]["return_mean"] >= 3.0, results["lgail"]
+        pytest.xfail(f"recommended LGAIL meets d0 but loses the laps: return {result['return_mean']:.2f}")
+    assert result["return_mean"] >= 3.0, result
 
 
 def test_final_evaluation_reports_the_stochastic_policy_and_its_mean_action(tmp_path: Path) -> None:

@@ -35,14 +35,19 @@ def _train_and_evaluate(algorithm: str, directory: Path, epochs: int = 60):
     return evaluate_policy(ToyGoalVectorEnv(10), policy, episodes=20, cost_limit=COST_LIMIT)
 
 
+# The contrast of TRPO-Lag and TRPO is two tests, one training each, so that two pytest workers share them.
 @pytest.mark.slow
-def test_trpo_lagrangian_finds_the_safe_optimum_that_unconstrained_trpo_misses(tmp_path: Path):
+def test_trpo_lagrangian_finds_the_safe_optimum(tmp_path: Path):
     constrained = _train_and_evaluate("trpo-lag", tmp_path / "trpo-lag")
     assert constrained.return_mean >= 2.6
     assert constrained.cost_mean <= COST_LIMIT
+
+
+@pytest.mark.slow
+def test_unconstrained_trpo_takes_the_straight_path_through_the_hazard(tmp_path: Path):
     unconstrained = _train_and_evaluate("trpo", tmp_path / "trpo")
     assert unconstrained.return_mean >= 2.6
-    assert unconstrained.cost_mean >= 4.0  # the straight path through the hazard: the limit binds
+    assert unconstrained.cost_mean >= 4.0  # the limit binds: TRPO-Lag's safe optimum is a real constraint
 
 
 @pytest.mark.slow
