@@ -168,7 +168,7 @@ def test_gail_copies_the_unsafe_expert_above_the_limit(tmp_path: Path, recipe: s
 
 @pytest.mark.slow
 @pytest.mark.parametrize("recipe", ["", "-paper"], ids=["recommended", "paper"])
-def test_lgail_meets_the_limit_that_gail_violates_and_still_reaches_the_goal(tmp_path: Path, recipe: str) -> None:
+def test_lgail_meets_the_limit_and_still_reaches_the_goal(tmp_path: Path, recipe: str) -> None:
     """LGAIL must detour around the hazard and still make laps to the goal, in the recommended recipe and
     the paper's."""
     result = _train_on_the_unsafe_toy_expert("lgail" + recipe, tmp_path)
