@@ -95,17 +95,20 @@ def has_carry(job: Job, roots: Roots) -> bool:
     return directory is not None and (directory / CARRY_FILE).is_file()
 
 
+def held_by_live_process(path: Path) -> bool:
+    """Whether the marker or lock file ``path`` names a live process on this host other than this one. A
+    file left by a process that was killed (its pid gone) holds nothing."""
+    try:
+        text = path.read_text().split()
+    except OSError:
+        return False
+    return bool(text) and text[0].isdigit() and int(text[0]) != os.getpid() and process_alive(int(text[0]))
+
+
 def running_here(job: Job, roots: Roots) -> bool:
     """Whether a live process on this host holds the job (its worker's marker or its run lock)."""
     directory = roots.run(job)
-    for name in (RUNNING_MARKER, LOCK_FILE):
-        try:
-            text = (directory / name).read_text().split()
-        except OSError:
-            continue
-        if text and text[0].isdigit() and int(text[0]) != os.getpid() and process_alive(int(text[0])):
-            return True
-    return False
+    return any(held_by_live_process(directory / name) for name in (RUNNING_MARKER, LOCK_FILE))
 
 
 def job_state(job: Job, roots: Roots) -> str:

@@ -17,7 +17,7 @@ from rich.table import Table
 
 from safeil.algos.runs import CONFIG_FILE
 from safeil.sweep.durations import logged_steps_and_seconds
-from safeil.sweep.jobs import RUNNING_MARKER, Roots
+from safeil.sweep.jobs import RUNNING_MARKER, Roots, held_by_live_process
 from safeil.sweep.plan import PlannedJob, format_minutes
 
 
@@ -101,7 +101,8 @@ class SweepDisplay:
         for directory, item in self.planned.items():
             if directory in self.done or directory in self.running:
                 continue
-            if (self.roots.run(item.job) / RUNNING_MARKER).exists():
+            # A marker left by a worker that was killed names a dead process: that job has not started.
+            if held_by_live_process(self.roots.run(item.job) / RUNNING_MARKER):
                 self.running.add(directory)
                 if self.live is None:
                     self.console.print(f"started: {directory}", highlight=False)
