@@ -69,6 +69,33 @@ def test_resume_equals_uninterrupted_run(tmp_path: Path, algorithm: str, tiny_co
     assert _progress_without_timings(tmp_path / "whole") == _progress_without_timings(tmp_path / "split")
 
 
+@pytest.mark.parametrize("lost", ["the last row", "the whole file"])
+def test_a_run_killed_between_its_checkpoint_and_its_row_gets_the_row_back(tmp_path: Path, lost: str, tiny_config):
+    # SIGKILL after the checkpoint of epoch 3 is written and before its progress.csv row is. With "the whole
+    # file", the kill came before the run's first row was written (progress.csv is created with it); the
+    # rows of epochs 1-2 are then lost with the file, and the resumed run logs epochs 3 and 4.
+    config = tiny_config(checkpoint_every=3, total_steps=1600)
+    train(config, tmp_path / "whole", ToyGoalVectorEnv(4), tensorboard=False)
+    train(config, tmp_path / "split", ToyGoalVectorEnv(4), tensorboard=False, max_epochs=3)
+    progress = tmp_path / "split" / "progress.csv"
+    if lost == "the whole file":
+        progress.unlink()
+    else:
+        lines = progress.read_text().splitlines(keepends=True)
+        progress.write_text("".join(lines[:-1]))
+    train(config, tmp_path / "split", ToyGoalVectorEnv(4), tensorboard=False, resume=True)
+
+    whole, split = read_progress(tmp_path / "whole"), read_progress(tmp_path / "split")
+    expected_epochs = [1.0, 2.0, 3.0, 4.0] if lost == "the last row" else [3.0, 4.0]
+    assert [row["epoch"] for row in split] == expected_epochs
+    assert list(split[0]) == list(whole[0])  # the same columns, in the same order
+    first = int(expected_epochs[0]) - 1
+    assert _progress_without_timings(tmp_path / "split") == _progress_without_timings(tmp_path / "whole")[first:]
+    restored = split[2 - first]  # epoch 3's row, from the checkpoint: its checkpoint time is unknown
+    assert np.isnan(restored["time_checkpoint"]) and np.isfinite(restored["time_epoch"])
+    assert all(np.isfinite(row["time_checkpoint"]) for row in split if row["epoch"] != 3.0)
+
+
 def test_resume_rejects_a_different_config_and_existing_runs_are_not_overwritten(tmp_path: Path, tiny_config):
     config = tiny_config(total_steps=400)
     train(config, tmp_path, ToyGoalVectorEnv(4), tensorboard=False)

@@ -18,6 +18,7 @@ What learns (networks, optimisers, multiplier, normaliser, RNG) and what a check
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -47,6 +48,7 @@ from safeil.algos.run_lock import run_directory_lock
 from safeil.algos.runs import (
     CHECKPOINT_FILE,
     CONFIG_FILE,
+    PROGRESS_ROW_KEY,
     ProgressLog,
     candidate_file,
     load_resume_checkpoint,
@@ -311,17 +313,19 @@ def save_epoch_state(
     run_directory: Path,
     candidates: set[int],
     stopping: bool,
+    row: dict[str, float],
 ) -> None:
     """After an epoch: checkpoint when one is due (every ``config.checkpoint_every`` epochs, after the last
     epoch, and before a stop), and keep the policy of a candidate epoch for the delivery
-    (``safeil.algos.delivery``)."""
+    (``safeil.algos.delivery``). The checkpoint holds the epoch's ``progress.csv`` ``row`` too, written
+    after it: a run killed between the two gets that row back on resume (:class:`ProgressLog`)."""
     due = stopping or learner.epoch % config.checkpoint_every == 0 or learner.epoch == config.num_epochs
     candidate = learner.epoch in candidates
     if not (due or candidate):
         return
     state = learner_state_dict(learner, reward_source, config.env_id)
     if due:
-        save_checkpoint(run_directory / CHECKPOINT_FILE, state, keep_previous=True)
+        save_checkpoint(run_directory / CHECKPOINT_FILE, {**state, PROGRESS_ROW_KEY: dict(row)}, keep_previous=True)
     if candidate:
         path = candidate_file(run_directory, learner.epoch)
         path.parent.mkdir(exist_ok=True)
@@ -348,7 +352,8 @@ def _run_epochs(
             epochs_run += 1
             start = time.perf_counter()
             stopping = interrupt.signal_name is not None
-            save_epoch_state(learner, reward_source, config, run_directory, candidates, stopping)
+            metrics["time_checkpoint"] = math.nan  # not known until the checkpoint is written
+            save_epoch_state(learner, reward_source, config, run_directory, candidates, stopping, metrics)
             metrics["time_checkpoint"] = time.perf_counter() - start
             log.write(metrics)
             if on_epoch is not None:
@@ -397,14 +402,17 @@ def train(
             raise ValueError(f"env has {env.num_envs} sub-environments, config.num_envs is {config.num_envs}")
         learner = build_learner_for(config, env)
         start_or_resume(run_directory, CONFIG_FILE, config_to_dict(config), _read_config_record, resume)
+        checkpointed_row = None
         if resume:
-            load_learner_state(learner, reward_source, load_resume_checkpoint(run_directory)[0])
+            state = load_resume_checkpoint(run_directory)[0]
+            load_learner_state(learner, reward_source, state)
+            checkpointed_row = state.get(PROGRESS_ROW_KEY)  # absent from checkpoints written before it
         with torch_threads(config.torch_threads):
             if initialize is not None and not resume:
                 # Under the run's thread count: multi-threaded reductions are not bit-reproducible, and a
                 # behaviour-cloned start must be the same for the same seed.
                 initialize(learner)
-            log = ProgressLog(run_directory, completed_epochs=learner.epoch, tensorboard=tensorboard)
+            log = ProgressLog(run_directory, learner.epoch, tensorboard=tensorboard, checkpointed_row=checkpointed_row)
             try:
                 _run_epochs(learner, env, reward_source, config, run_directory, log, on_epoch, max_epochs)
             finally:

@@ -48,6 +48,8 @@ DELIVERED_POLICY_FILE = "delivered.pt"
 DELIVERY_FILE = "delivery.json"
 """Runs with a confidence: every candidate's selection episodes, the choice and the safety test."""
 CHECKPOINT_MAGIC = b"safeil-checkpoint\n"
+PROGRESS_ROW_KEY = "progress_row"
+"""A checkpoint's copy of its epoch's ``progress.csv`` row (:class:`ProgressLog`)."""
 
 
 def atomic_write_bytes(path: Path, write: Any) -> None:
@@ -281,14 +283,23 @@ def candidate_file(run_directory: Path, epoch: int) -> Path:
 class ProgressLog:
     """``progress.csv`` plus TensorBoard scalars, one row per epoch.
 
-    Row ``k`` is written when epoch ``k`` completes. On resume from a checkpoint taken after
-    ``completed_epochs`` epochs, rows beyond it (written by a run that was killed before its next
-    checkpoint) are dropped, and so are TensorBoard events after that step.
+    Row ``k`` is written when epoch ``k`` completes, just after its checkpoint if one is due. On resume
+    from a checkpoint taken after ``completed_epochs`` epochs, rows beyond it (written by a run that was
+    killed before its next checkpoint) are dropped, and so are TensorBoard events after that step. A run
+    killed between the checkpoint and its row lacks that row: ``checkpointed_row``, the checkpoint's copy
+    (``PROGRESS_ROW_KEY``), is written in its place, its checkpoint time unknown (NaN).
     """
 
-    def __init__(self, directory: Path, completed_epochs: int, tensorboard: bool = True) -> None:
+    def __init__(
+        self,
+        directory: Path,
+        completed_epochs: int,
+        tensorboard: bool = True,
+        checkpointed_row: dict[str, float] | None = None,
+    ) -> None:
         self.path = directory / PROGRESS_FILE
         self.columns: list[str] | None = None
+        kept: list[dict[str, str]] = []
         if self.path.exists():
             with self.path.open(newline="") as handle:
                 reader = csv.DictReader(handle)
@@ -309,6 +320,9 @@ class ProgressLog:
                 log_dir=str(directory / TENSORBOARD_DIRECTORY),
                 purge_step=completed_epochs + 1 if completed_epochs else None,
             )
+        last_epoch = int(float(kept[-1]["epoch"])) if kept else 0
+        if checkpointed_row is not None and last_epoch < completed_epochs == int(checkpointed_row["epoch"]):
+            self.write(checkpointed_row)
 
     def write(self, row: dict[str, float]) -> None:
         if self.columns is None:
