@@ -1,20 +1,15 @@
-"""``safeil expert train`` and ``safeil eval`` end to end on the toy task, including a SIGKILLed run."""
+"""``safeil expert train`` and ``safeil eval`` end to end on the toy task (a SIGKILLed run resuming bit-identically:
+tests/faults/test_datasets_and_kills.py)."""
 
 from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
-import torch
 
-from safeil.algos.runs import load_checkpoint, read_progress
+from safeil.algos.runs import read_progress
 from safeil.cli import main
 
 TINY = [
@@ -104,32 +99,3 @@ def test_eval_refuses_a_directory_for_the_episode_table(tmp_path: Path, capsys):
 def test_eval_missing_checkpoint(tmp_path: Path, capsys):
     assert main(["eval", str(tmp_path), "--episodes", "1"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
-
-
-def _train_command(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "safeil.cli", "expert", "train", *TINY, "--steps", "12000", "--out", str(out), *extra]
-
-
-def test_sigkilled_run_resumes_to_the_same_parameters(tmp_path: Path):
-    environment = {**os.environ, "PYTHONHASHSEED": "0"}
-    subprocess.run(_train_command(tmp_path / "whole"), check=True, env=environment, capture_output=True)
-    process = subprocess.Popen(_train_command(tmp_path / "killed"), env=environment, stdout=subprocess.DEVNULL)
-    progress = tmp_path / "killed" / "progress.csv"
-    deadline = time.monotonic() + 600  # a hang guard: the loop ends at the third epoch
-    while time.monotonic() < deadline and process.poll() is None:
-        if progress.exists() and len(progress.read_text().splitlines()) >= 4:  # header + 3 epochs
-            break
-        time.sleep(0.02)
-    assert process.poll() is None, "the run finished before it could be killed"
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait()
-    killed_at = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")["epoch"]
-    assert 3 <= killed_at < 30
-    subprocess.run(_train_command(tmp_path / "killed", "--resume"), check=True, env=environment, capture_output=True)
-    whole = load_checkpoint(tmp_path / "whole" / "checkpoint.pt")
-    resumed = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")
-    assert resumed["epoch"] == whole["epoch"] == 30
-    for part in ("policy", "reward_critic", "cost_critic"):
-        for name, tensor in whole[part].items():
-            assert torch.equal(tensor, resumed[part][name]), f"{part}.{name}"
-    assert [row["epoch"] for row in read_progress(tmp_path / "killed")] == [float(e) for e in range(1, 31)]

@@ -105,6 +105,7 @@ class Reference:
 
     records: dict[str, object]
     seconds: float
+    campaign: Path
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +116,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> Reference:
     seconds = time.time() - started
     records = comparable(campaign.parent / "records")
     assert len([name for name in records if name.endswith("job.json")]) == 4
-    return Reference(records, seconds)
+    return Reference(records, seconds, campaign)
 
 
 def wait_for(condition, timeout: float = 120.0) -> None:  # type: ignore[no-untyped-def]
@@ -176,14 +177,15 @@ def test_a_killed_worker_is_retried_and_its_job_resumed(reference: Reference, tm
 
 
 def test_the_budget_starts_no_job_that_cannot_fit(reference: Reference, tmp_path: Path) -> None:
-    # The finished toy experts measure the task's speed; a 4,000,000-step job is then many hours long.
+    # The reference's finished toy experts measure the task's speed; a 4,000,000-step job is then many hours long.
+    for name in ("runs", "records"):
+        shutil.copytree(reference.campaign.parent / name, tmp_path / name)
     campaign = write_campaign(tmp_path, extra="""
 [grids.long]
 command = "expert train"
 matrix = { task = ["toy"], seed = [7] }
 options = { steps = 4_000_000, num_envs = 2, steps_per_epoch = 100, hidden_sizes = "16,16", no_tensorboard = true }
 """)  # fmt: skip
-    finish(sweep(campaign, "--jobs", "2", "--only", "experts"))
     started = time.time()
     # --only long: the selection leaves the experts out, and their records still measure the task's speed.
     # A budget of minutes, so that a loaded machine's slow Ray start does not use it up before the decision.
