@@ -12,7 +12,7 @@ from rich.table import Table
 
 from safeil.sweep.campaign import Job
 from safeil.sweep.durations import Durations
-from safeil.sweep.jobs import DONE, Roots, command_line, job_state, product_complete, product_path
+from safeil.sweep.jobs import DONE, PARTIAL, Roots, command_line, job_state, product_complete, product_path
 
 REGENERATE = "to do (regenerate)"
 
@@ -63,6 +63,20 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
         )
         planned.append(PlannedJob(job, states[job.directory], expected))
     return planned
+
+
+def submission_order(to_run: Sequence[PlannedJob]) -> list[PlannedJob]:
+    """The jobs in the order the sweep hands them to Ray, which starts tasks that wait for nothing first
+    come, first served. Partial jobs come first, those whose inputs are not to run: they are the closest
+    to done, and a sweep under a budget that started new jobs while partial ones waited would end with more
+    partial runs. The rest keep the campaign's dependency order, so every job still follows its inputs."""
+    directories = {item.job.directory for item in to_run}
+
+    def resumable_now(item: PlannedJob) -> bool:
+        inputs = (directory for needed in item.job.inputs.values() for directory in needed)
+        return item.state == PARTIAL and not any(directory in directories for directory in inputs)
+
+    return [item for item in to_run if resumable_now(item)] + [item for item in to_run if not resumable_now(item)]
 
 
 def format_minutes(seconds: float | None) -> str:

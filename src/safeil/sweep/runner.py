@@ -24,7 +24,7 @@ from safeil.algos.interrupts import stop_on_signals
 from safeil.algos.run_lock import run_directory_lock
 from safeil.sweep.campaign import Job
 from safeil.sweep.jobs import RUNNING, Roots
-from safeil.sweep.plan import PlannedJob
+from safeil.sweep.plan import PlannedJob, submission_order
 from safeil.sweep.progress import SweepDisplay
 from safeil.sweep.worker import COMPLETED, NOT_STARTED, Deadline, run_job
 
@@ -119,7 +119,7 @@ def run_sweep(
         if item.state == RUNNING:  # held by a live process: left to it, not started twice
             result.outcomes[item.job.directory] = NOT_STARTED
             result.details[item.job.directory] = "running in another process on this host"
-    to_run = [item for item in planned if item.to_run and item.state != RUNNING]
+    to_run = submission_order([item for item in planned if item.to_run and item.state != RUNNING])
     if not to_run:
         return result
     roots.runs.mkdir(parents=True, exist_ok=True)
