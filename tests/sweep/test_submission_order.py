@@ -8,6 +8,8 @@ from pathlib import Path
 from safeil.sweep.campaign import parse_campaign
 from safeil.sweep.jobs import PARTIAL, TO_DO
 from safeil.sweep.plan import PlannedJob, submission_order
+from safeil.sweep.runner import FAILED, JobQueue, SweepResult
+from safeil.sweep.worker import COMPLETED
 
 DOCUMENT = {
     "campaign": {"runs": "runs", "records": "records"},
@@ -41,3 +43,31 @@ def test_partial_jobs_go_first_unless_they_wait_for_a_job_to_run(tmp_path: Path)
     # Nothing partial: the campaign's order, unchanged.
     fresh = [PlannedJob(item.job, TO_DO, None) for item in planned]
     assert submission_order(fresh) == fresh
+
+
+def test_the_queue_hands_out_a_finished_runs_dependent_next_and_drops_those_of_a_failed_one(tmp_path: Path) -> None:
+    campaign = parse_campaign(DOCUMENT, tmp_path / "toy.toml")
+    result = SweepResult()
+    queue = JobQueue([PlannedJob(job, TO_DO, None) for job in campaign.jobs], result)
+
+    def hand_out() -> str | None:
+        item = queue.next_ready(stopping=False)
+        return None if item is None else item.job.directory
+
+    # Only the experts wait for nothing; the evaluations wait for their experts.
+    assert [hand_out(), hand_out()] == ["experts/toy/d1-s0", "experts/toy/d1-s1"]
+    result.outcomes["experts/toy/d1-s1"] = COMPLETED
+    queue.outcomes["experts/toy/d1-s1"] = {"job": "experts/toy/d1-s1", "status": COMPLETED}
+    # s1's evaluation goes before expert s2, which the campaign lists first.
+    assert hand_out() == "evaluation/toy/s1"
+    assert queue.needed(PlannedJob(campaign.jobs[4], TO_DO, None)) == [queue.outcomes["experts/toy/d1-s1"]]
+    result.outcomes["experts/toy/d1-s0"] = FAILED
+    assert [(item.job.directory, ended) for item, ended in queue.blocked()] == [
+        ("evaluation/toy/s0", ["experts/toy/d1-s0"])
+    ]
+    assert hand_out() == "experts/toy/d1-s2"
+    assert hand_out() is None  # s2's evaluation waits for its expert
+    # A stopping sweep hands out nothing new (only jobs whose product is complete and record still to write).
+    queue.outcomes["experts/toy/d1-s2"] = {"job": "experts/toy/d1-s2", "status": COMPLETED}
+    assert queue.next_ready(stopping=True) is None
+    assert hand_out() == "evaluation/toy/s2"

@@ -1,8 +1,9 @@
 """Run a campaign's jobs on Ray: a local Ray with N one-core workers by default, or the user's cluster.
 
-Every job to run becomes one Ray task (one CPU) that receives the outcomes of the jobs it needs as
-arguments, so Ray itself orders and places them; a task whose command fails is retried once by Ray
-(``max_retries=1``, also when its worker dies). The sweep holds the lock of the runs root, so two sweeps of
+Every job to run becomes one Ray task (one CPU), handed to Ray once the jobs it needs have completed, with
+their outcomes as arguments; at most as many are handed out as the cluster has CPUs, so the sweep chooses
+which job runs next (:class:`JobQueue`) and Ray places it. A task whose command fails is retried once by
+Ray (``max_retries=1``, also when its worker dies). The sweep holds the lock of the runs root, so two sweeps of
 one campaign cannot run at once. On a cluster, every node must have safeil installed and see the
 campaign's runs and records roots at the same paths (a shared file system).
 """
@@ -13,7 +14,7 @@ import contextlib
 import os
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,10 +24,10 @@ from rich.console import Console
 from safeil.algos.interrupts import stop_on_signals
 from safeil.algos.run_lock import run_directory_lock
 from safeil.sweep.campaign import Job
-from safeil.sweep.jobs import RUNNING, Roots
+from safeil.sweep.jobs import FINISHED, RUNNING, Roots
 from safeil.sweep.plan import PlannedJob, submission_order
 from safeil.sweep.progress import SweepDisplay
-from safeil.sweep.worker import COMPLETED, NOT_STARTED, Deadline, run_job
+from safeil.sweep.worker import COMPLETED, NOT_STARTED, Deadline, run_job, stop_requested
 
 FAILED = "failed"
 
@@ -119,7 +120,7 @@ def run_sweep(
         if item.state == RUNNING:  # held by a live process: left to it, not started twice
             result.outcomes[item.job.directory] = NOT_STARTED
             result.details[item.job.directory] = "running in another process on this host"
-    to_run = submission_order([item for item in planned if item.to_run and item.state != RUNNING])
+    to_run = [item for item in planned if item.to_run and item.state != RUNNING]
     if not to_run:
         return result
     roots.runs.mkdir(parents=True, exist_ok=True)
@@ -131,64 +132,111 @@ def run_sweep(
     with run_directory_lock(roots.runs), ray_session(options, roots.runs) as ray:
         peers = ray.put(list(campaign_jobs))  # once, not with every job
         remote = ray.remote(run_job).options(num_cpus=1, max_retries=RETRIES, retry_exceptions=True)
-        references: dict[str, Any] = {}
-        for item in to_run:
-            if any(result.outcomes.get(directory) == NOT_STARTED for directories in item.job.inputs.values()
-                   for directory in directories):  # fmt: skip
-                result.outcomes[item.job.directory] = NOT_STARTED
-                result.details[item.job.directory] = "needs a job that is running in another process"
-                continue
-            needed = [references[directory] for directories in item.job.inputs.values() for directory in directories
-                      if directory in references]  # fmt: skip
-            references[item.job.directory] = remote.remote(item.job, roots, peers, deadline, *needed)
         workers = int(ray.cluster_resources().get("CPU", 1))
-        submitted = [item for item in to_run if item.job.directory in references]
-        display = SweepDisplay(submitted, roots, workers, console, live=options.live)
+        display = SweepDisplay(to_run, roots, workers, console, live=options.live)
+        queue = JobQueue(to_run, result)
         try:
-            _collect(ray, references, submitted, display, result, deadline)
+            with display:
+                _run_queue(ray, lambda item, needed: remote.remote(item.job, roots, peers, deadline, *needed),
+                           queue, workers, display, result, deadline)  # fmt: skip
         finally:
             deadline.stop_file.unlink(missing_ok=True)
     return result
 
 
-def _collect(
+class JobQueue:
+    """The jobs of a sweep not yet handed to Ray, in :func:`submission_order`, and the outcomes of those that
+    finished. A job is handed out once every input it has among the sweep's jobs has completed; the
+    dependents of a finished job go before the rest, so a run's evaluation follows the run instead of
+    waiting behind every other run of the campaign."""
+
+    def __init__(self, to_run: Sequence[PlannedJob], result: SweepResult) -> None:
+        self.waiting = submission_order(to_run)
+        # With the jobs another process is running (already "not started" in ``result``): their dependents wait.
+        self.in_sweep = {item.job.directory for item in to_run} | set(result.outcomes)
+        self.result = result
+        self.outcomes: dict[str, dict[str, Any]] = {}  # the completed jobs' outcomes, passed to their dependents
+
+    def _inputs_in_sweep(self, item: PlannedJob) -> list[str]:
+        inputs = (directory for needed in item.job.inputs.values() for directory in needed)
+        return [directory for directory in inputs if directory in self.in_sweep]
+
+    def blocked(self) -> list[tuple[PlannedJob, list[str]]]:
+        """Jobs that cannot run because an input of theirs ended without completing (removed from the queue)."""
+        found = []
+        for item in list(self.waiting):
+            ended = [d for d in self._inputs_in_sweep(item) if d in self.result.outcomes and d not in self.outcomes]
+            if ended:
+                self.waiting.remove(item)
+                found.append((item, ended))
+        return found
+
+    def next_ready(self, stopping: bool) -> PlannedJob | None:
+        """The next job whose inputs have all completed (None if none is): a dependent of a finished job first.
+        Once the sweep is stopping, only jobs whose product is complete (their record is still to write)."""
+        ready = [item for item in self.waiting if all(d in self.outcomes for d in self._inputs_in_sweep(item))]
+        if stopping:
+            ready = [item for item in ready if item.state == FINISHED]
+        if not ready:
+            return None
+        chosen = next((item for item in ready if self._inputs_in_sweep(item)), ready[0])
+        self.waiting.remove(chosen)
+        return chosen
+
+    def needed(self, item: PlannedJob) -> list[dict[str, Any]]:
+        return [self.outcomes[directory] for directory in self._inputs_in_sweep(item)]
+
+
+def _run_queue(
     ray: Any,
-    references: dict[str, Any],
-    to_run: Sequence[PlannedJob],
+    submit: Callable[[PlannedJob, list[dict[str, Any]]], Any],
+    queue: JobQueue,
+    workers: int,
     display: SweepDisplay,
     result: SweepResult,
     deadline: Deadline,
 ) -> None:
-    pending = {reference: directory for directory, reference in references.items()}
-    inputs_of = {item.job.directory: [d for ds in item.job.inputs.values() for d in ds] for item in to_run}
+    """Keep ``workers`` jobs handed to Ray (Ray's pattern of limiting pending tasks with ``ray.wait``), each
+    handed out once its inputs completed, until the queue is empty or the sweep stops; collect the outcomes."""
+    pending: dict[Any, str] = {}
     stopping = False
-    with display:
-        while pending:
+    while True:
+        for blocked, ended in queue.blocked():
+            reason = f"needs {', '.join(ended)}, which did not complete"
+            _finish(display, result, blocked.job.directory, NOT_STARTED, reason)
+        stopping = stopping or stop_requested(deadline)
+        while len(pending) < workers and (chosen := queue.next_ready(stopping)) is not None:
+            pending[submit(chosen, queue.needed(chosen))] = chosen.job.directory
+        if not pending:
+            break
+        try:
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+        except KeyboardInterrupt:
+            if stopping and deadline.stop_file.exists():
+                raise
+            stopping = True
+            deadline.stop_file.touch()
+            display.note("stopping: running jobs checkpoint and stop (Ctrl-C again to abandon them)")
+            continue
+        for reference in ready:
+            directory = pending.pop(reference)
             try:
-                ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
-            except KeyboardInterrupt:
-                if stopping:
-                    raise
-                stopping = True
-                deadline.stop_file.touch()
-                display.note("stopping: running jobs checkpoint and stop (Ctrl-C again to abandon them)")
+                outcome = ray.get(reference)
+            except Exception as error:  # the job's JobFailed, or a worker that died twice
+                _finish(display, result, directory, FAILED, _error_text(error))
                 continue
-            for reference in ready:
-                directory = pending.pop(reference)
-                try:
-                    outcome = ray.get(reference)
-                    result.outcomes[directory] = outcome["status"]
-                    result.details[directory] = outcome.get("reason", "")
-                except Exception as error:  # the job's JobFailed, a dead worker, or a failed input
-                    blocked = [
-                        needed for needed in inputs_of[directory] if result.outcomes.get(needed, COMPLETED) != COMPLETED
-                    ]
-                    result.outcomes[directory] = NOT_STARTED if blocked else FAILED
-                    result.details[directory] = (
-                        f"needs {', '.join(blocked)}, which did not complete" if blocked else _error_text(error)
-                    )
-                display.finished(directory, result.outcomes[directory], result.details[directory])
-            display.refresh()
+            if outcome["status"] == COMPLETED:
+                queue.outcomes[directory] = outcome
+            _finish(display, result, directory, outcome["status"], outcome.get("reason", ""))
+        display.refresh()
+    for left in queue.waiting:  # left when the sweep stopped
+        _finish(display, result, left.job.directory, NOT_STARTED, "the sweep was stopping")
+
+
+def _finish(display: SweepDisplay, result: SweepResult, directory: str, outcome: str, detail: str) -> None:
+    result.outcomes[directory] = outcome
+    result.details[directory] = detail
+    display.finished(directory, outcome, detail)
 
 
 def _error_text(error: BaseException) -> str:

@@ -88,7 +88,7 @@ def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *n
     waiting = [outcome["job"] for outcome in needed if outcome["status"] != COMPLETED]
     if waiting:
         return _outcome(job, NOT_STARTED, reason=f"needs {', '.join(waiting)}, which did not complete")
-    if not _stop_requested(deadline):
+    if not stop_requested(deadline):
         restore_carry(job, roots)  # a run stopped on another machine or clone resumes where it stopped
     by_directory = {peer.directory: peer for peer in peers}
     inputs = {
@@ -99,7 +99,7 @@ def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *n
     state = job_state(job, roots)
     if state == DONE and product_complete(job, roots):
         return _outcome(job, COMPLETED, reason="already done")
-    if state != FINISHED and _stop_requested(deadline):  # a job Ray hands out after Ctrl-C or the budget's end
+    if state != FINISHED and stop_requested(deadline):  # a job Ray hands out after Ctrl-C or the budget's end
         return _outcome(job, NOT_STARTED, reason="the sweep was stopping")
     started = time.time()
     # A job the campaign carries loses at most its current epoch when the budget stops it, so it starts
@@ -117,7 +117,7 @@ def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *n
             if job.command.name == "data build":
                 write_json_atomic(run_directory / RECIPE_FILE, recipe_document(job, inputs["experts"]))
             code = _run_command(job, roots, arguments, deadline)
-            if code == INTERRUPTED_EXIT_CODE or (code != 0 and _stop_requested(deadline)):
+            if code == INTERRUPTED_EXIT_CODE or (code != 0 and stop_requested(deadline)):
                 carried = write_carry(job, roots)
                 reason = "stopped at the budget's end or on request; resumable" + (f"; {carried}" if carried else "")
                 return _outcome(job, STOPPED, reason=reason)
@@ -148,7 +148,7 @@ def _ray_node() -> str | None:
     return str(ray.get_runtime_context().get_node_id()) if ray.is_initialized() else None
 
 
-def _stop_requested(deadline: Deadline) -> bool:
+def stop_requested(deadline: Deadline) -> bool:
     return (deadline.at is not None and time.time() >= deadline.at) or deadline.stop_file.exists()
 
 
@@ -173,7 +173,7 @@ def _run_command(job: Job, roots: Roots, arguments: Sequence[str], deadline: Dea
         )
         signalled = False
         while process.poll() is None:
-            if not signalled and _stop_requested(deadline):
+            if not signalled and stop_requested(deadline):
                 process.send_signal(signal.SIGTERM)
                 signalled = True
             time.sleep(POLL_SECONDS)
