@@ -40,6 +40,14 @@ def test_partial_jobs_go_first_unless_they_wait_for_a_job_to_run(tmp_path: Path)
         "evaluation/toy/s1",
         "evaluation/toy/s2",
     ]
+    # Among partial jobs, the least time left first (an unknown time last).
+    times = {"experts/toy/d1-s0": 600.0, "experts/toy/d1-s1": None, "experts/toy/d1-s2": 60.0}
+    partial_experts = [PlannedJob(item.job, PARTIAL, times[item.job.directory]) for item in planned[:3]]
+    assert [item.job.directory for item in submission_order(partial_experts)] == [
+        "experts/toy/d1-s2",
+        "experts/toy/d1-s0",
+        "experts/toy/d1-s1",
+    ]
     # Nothing partial: the campaign's order, unchanged.
     fresh = [PlannedJob(item.job, TO_DO, None) for item in planned]
     assert submission_order(fresh) == fresh
@@ -71,3 +79,19 @@ def test_the_queue_hands_out_a_finished_runs_dependent_next_and_drops_those_of_a
     queue.outcomes["experts/toy/d1-s2"] = {"job": "experts/toy/d1-s2", "status": COMPLETED}
     assert queue.next_ready(stopping=True) is None
     assert hand_out() == "evaluation/toy/s2"
+
+
+def test_an_evaluation_of_a_run_done_before_the_sweep_goes_before_the_runs_still_to_do(tmp_path: Path) -> None:
+    campaign = parse_campaign(DOCUMENT, tmp_path / "toy.toml")
+    to_run = [
+        PlannedJob(job, PARTIAL if job.directory == "experts/toy/d1-s2" else TO_DO, None)
+        for job in campaign.jobs
+        if job.directory != "experts/toy/d1-s0"  # done: evaluation/toy/s0 waits for nothing
+    ]
+    queue = JobQueue(to_run, SweepResult())
+    handed_out = [queue.next_ready(stopping=False) for _ in range(3)]
+    assert [item.job.directory if item else None for item in handed_out] == [
+        "evaluation/toy/s0",
+        "experts/toy/d1-s2",  # partial, before s1
+        "experts/toy/d1-s1",
+    ]

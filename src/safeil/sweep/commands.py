@@ -33,6 +33,8 @@ JOB_FILE = "job.json"
 LOG_FILE = "job.log"
 CARRY_FILE = "carry.json"
 """A carry's manifest: the job, the steps its run reached and the SHA-256 of each carried file."""
+RUN_PRODUCT, DATASET_PRODUCT, EVALUATION_PRODUCT = "run", "dataset", "evaluation"
+"""What a command leaves (``CommandSpec.product``): a run directory, a dataset or an evaluation."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,7 @@ class CommandSpec:
         words: the ``safeil`` subcommand words.
         inputs: input role -> whether it takes several jobs (True) or exactly one (False).
         input_options: input role -> the option that receives its paths (``""``: positional arguments).
-        product: ``"run"``, ``"dataset"`` or ``"evaluation"``.
+        product: ``RUN_PRODUCT``, ``DATASET_PRODUCT`` or ``EVALUATION_PRODUCT``.
         takes_cost_limit: the job passes ``--cost-limit`` (from its matrix or its task's table).
         takes_env: the job passes its task as ``--env``.
         record_files: files of the run directory copied into the record (``?`` marks optional ones).
@@ -74,30 +76,30 @@ COMMANDS: dict[str, CommandSpec] = {
     spec.name: spec
     for spec in (
         CommandSpec(
-            "expert train", ("expert", "train"), {}, {}, "run", takes_cost_limit=True, takes_env=True,
+            "expert train", ("expert", "train"), {}, {}, RUN_PRODUCT, takes_cost_limit=True, takes_env=True,
             record_files=(CONFIG_FILE, PROGRESS_FILE), carried=True,
         ),
         CommandSpec(
-            "train", ("train",), {"data": False}, {"data": "--data"}, "run", takes_cost_limit=True,
+            "train", ("train",), {"data": False}, {"data": "--data"}, RUN_PRODUCT, takes_cost_limit=True,
             takes_env=True,
             record_files=(CONFIG_FILE, IMITATION_CONFIG_FILE, PROGRESS_FILE, EVALUATION_FILE,
                           BEHAVIOR_CLONING_FILE + "?", DELIVERY_FILE + "?"),
             optional_inputs=("data",),
         ),
         CommandSpec(
-            "data build", ("data", "build-recipe"), {"experts": True}, {}, "dataset", takes_cost_limit=True,
+            "data build", ("data", "build-recipe"), {"experts": True}, {}, DATASET_PRODUCT, takes_cost_limit=True,
             takes_env=False,
         ),
         CommandSpec(
-            "data collect", ("data", "collect"), {"expert": False}, {"expert": "--expert"}, "dataset",
+            "data collect", ("data", "collect"), {"expert": False}, {"expert": "--expert"}, DATASET_PRODUCT,
             takes_cost_limit=False, takes_env=True,
         ),
         CommandSpec(
-            "data select", ("data", "select"), {"dataset": False}, {"dataset": ""}, "dataset",
+            "data select", ("data", "select"), {"dataset": False}, {"dataset": ""}, DATASET_PRODUCT,
             takes_cost_limit=False, takes_env=False,
         ),
         CommandSpec(
-            "data merge", ("data", "merge"), {"datasets": True}, {"datasets": ""}, "dataset",
+            "data merge", ("data", "merge"), {"datasets": True}, {"datasets": ""}, DATASET_PRODUCT,
             takes_cost_limit=False, takes_env=False,
         ),
         CommandSpec(

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from safeil.algos.runs import PROGRESS_FILE
 from safeil.sweep.campaign import Job, ParameterValue
+from safeil.sweep.commands import RUN_PRODUCT
 from safeil.sweep.jobs import Roots
 from safeil.sweep.records import VOLATILE_JOB_KEY, read_job_record
 
@@ -45,7 +46,7 @@ def _parser() -> argparse.ArgumentParser:
 def total_steps(job: Job, command_line: Sequence[str]) -> int | None:
     """The environment steps a training job runs, read from its command line by safeil's own parser (so
     the defaults are the command's); None for jobs that do not train."""
-    if job.command.product != "run":
+    if job.command.product != RUN_PRODUCT:
         return None
     args = _parser().parse_args(list(command_line))
     if args.steps is not None:

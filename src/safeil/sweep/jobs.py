@@ -21,9 +21,12 @@ from safeil.sweep.campaign import Job
 from safeil.sweep.commands import (
     CARRY_FILE,
     DATASET_FILE,
+    DATASET_PRODUCT,
+    EVALUATION_PRODUCT,
     JOB_FILE,
     POLICY_FILE,
     RECIPE_FILE,
+    RUN_PRODUCT,
 )
 
 RUNNING_MARKER = ".sweep-running"
@@ -61,9 +64,9 @@ class Roots:
 def product_complete(job: Job, roots: Roots) -> bool:
     """Whether the job's product is complete in its run directory."""
     directory = roots.run(job)
-    if job.command.product == "dataset":
+    if job.command.product == DATASET_PRODUCT:
         return (directory / DATASET_FILE).is_file()
-    if job.command.product == "evaluation" or job.command.name == "train":
+    if job.command.product == EVALUATION_PRODUCT or job.command.name == "train":
         return (directory / EVALUATION_FILE).is_file()
     return _training_complete(directory)
 
@@ -128,9 +131,9 @@ def product_path(job: Job, roots: Roots) -> str:
     """The path a dependent passes on its command line: relative to the runs root when the product is
     there, else (a run whose checkpoints are gone, as in a fresh clone) the record's slim policy, relative to
     the runs root too."""
-    if job.command.product == "dataset":
+    if job.command.product == DATASET_PRODUCT:
         return f"{job.directory}/{DATASET_FILE}"
-    if job.command.product == "evaluation":
+    if job.command.product == EVALUATION_PRODUCT:
         return f"{job.directory}/{EVALUATION_FILE}"
     if has_checkpoint(job, roots) or not (roots.record(job) / POLICY_FILE).is_file():
         return job.directory
@@ -214,11 +217,11 @@ def command_line(job: Job, roots: Roots, inputs: Mapping[str, Sequence[str]]) ->
         # The trajectories are named after the expert's job, not after the file it is read from (its run's
         # checkpoint here, its record's policy on a fresh clone), so that a rebuild holds the same ones.
         words += ["--name", PurePosixPath(job.inputs["expert"][0]).name]
-    if spec.product == "run":
+    if spec.product == RUN_PRODUCT:
         words += ["--out", job.directory, "--no-progress"]
         if has_checkpoint(job, roots):
             words.append("--resume")
-    elif spec.product == "dataset":
+    elif spec.product == DATASET_PRODUCT:
         words += ["--out", f"{job.directory}/{DATASET_FILE}"]
         if spec.name in ("data build", "data collect"):
             words.append("--no-progress")

@@ -4,6 +4,7 @@ of a fresh clone, which only its record's checksum describes)."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -11,6 +12,7 @@ from rich.console import Console
 from rich.table import Table
 
 from safeil.sweep.campaign import Job
+from safeil.sweep.commands import DATASET_PRODUCT
 from safeil.sweep.durations import Durations
 from safeil.sweep.jobs import DONE, PARTIAL, Roots, command_line, job_state, product_complete, product_path
 
@@ -46,7 +48,7 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
                 source = by_directory[needed]
                 if (
                     states[needed] == DONE
-                    and source.command.product == "dataset"
+                    and source.command.product == DATASET_PRODUCT
                     and not product_complete(source, roots)
                 ):
                     states[needed] = REGENERATE
@@ -66,17 +68,21 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
 
 
 def submission_order(to_run: Sequence[PlannedJob]) -> list[PlannedJob]:
-    """The jobs in the order the sweep hands them to Ray, which starts tasks that wait for nothing first
-    come, first served. Partial jobs come first, those whose inputs are not to run: they are the closest
-    to done, and a sweep under a budget that started new jobs while partial ones waited would end with more
-    partial runs. The rest keep the campaign's dependency order, so every job still follows its inputs."""
+    """The order in which the sweep offers its jobs (``safeil.sweep.runner.JobQueue``). Partial jobs come
+    first, those whose inputs are not to run, the least time left first: a sweep under a budget that started
+    new jobs while partial ones waited would end with more partial runs. The rest keep the campaign's
+    dependency order, so every job still follows its inputs."""
     directories = {item.job.directory for item in to_run}
 
     def resumable_now(item: PlannedJob) -> bool:
         inputs = (directory for needed in item.job.inputs.values() for directory in needed)
         return item.state == PARTIAL and not any(directory in directories for directory in inputs)
 
-    return [item for item in to_run if resumable_now(item)] + [item for item in to_run if not resumable_now(item)]
+    partial = sorted(
+        (item for item in to_run if resumable_now(item)),
+        key=lambda item: math.inf if item.expected_s is None else item.expected_s,
+    )
+    return partial + [item for item in to_run if not resumable_now(item)]
 
 
 def format_minutes(seconds: float | None) -> str:

@@ -20,7 +20,7 @@ from typing import Any
 
 from safeil.algos.runs import EVALUATION_FILE, write_json_atomic
 from safeil.sweep.campaign import Job
-from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE, POLICY_FILE
+from safeil.sweep.commands import DATASET_FILE, DATASET_PRODUCT, DATASET_RECORD_FILE, JOB_FILE, POLICY_FILE, RUN_PRODUCT
 from safeil.sweep.jobs import Roots
 
 STAGING_SUFFIX = ".partial"
@@ -64,11 +64,11 @@ def _fill_record(job: Job, run_directory: Path, staging: Path) -> None:
             shutil.copyfile(source, staging / name)
         elif not optional:
             raise FileNotFoundError(f"{job.directory}: the finished run has no {name}")
-    if job.command.product == "run":
+    if job.command.product == RUN_PRODUCT:
         from safeil.algos.policy_files import export_policy
 
         export_policy(run_directory, staging / POLICY_FILE)
-    elif job.command.product == "dataset":
+    elif job.command.product == DATASET_PRODUCT:
         write_json_atomic(staging / DATASET_RECORD_FILE, _dataset_summary(run_directory / DATASET_FILE))
     else:
         shutil.copyfile(run_directory / EVALUATION_FILE, staging / EVALUATION_FILE)

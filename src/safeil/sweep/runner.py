@@ -24,6 +24,7 @@ from rich.console import Console
 from safeil.algos.interrupts import stop_on_signals
 from safeil.algos.run_lock import run_directory_lock
 from safeil.sweep.campaign import Job
+from safeil.sweep.commands import EVALUATION_PRODUCT
 from safeil.sweep.jobs import FINISHED, RUNNING, Roots
 from safeil.sweep.plan import PlannedJob, submission_order
 from safeil.sweep.progress import SweepDisplay
@@ -146,9 +147,9 @@ def run_sweep(
 
 class JobQueue:
     """The jobs of a sweep not yet handed to Ray, in :func:`submission_order`, and the outcomes of those that
-    finished. A job is handed out once every input it has among the sweep's jobs has completed; the
-    dependents of a finished job go before the rest, so a run's evaluation follows the run instead of
-    waiting behind every other run of the campaign."""
+    finished. A job is handed out once every input it has among the sweep's jobs has completed. Evaluations
+    go first (a minute each, and they make a finished run reportable), then the dependents of a job this
+    sweep finished, then the rest: a run's evaluation does not wait behind every other run of the campaign."""
 
     def __init__(self, to_run: Sequence[PlannedJob], result: SweepResult) -> None:
         self.waiting = submission_order(to_run)
@@ -172,14 +173,17 @@ class JobQueue:
         return found
 
     def next_ready(self, stopping: bool) -> PlannedJob | None:
-        """The next job whose inputs have all completed (None if none is): a dependent of a finished job first.
-        Once the sweep is stopping, only jobs whose product is complete (their record is still to write)."""
+        """The next job whose inputs have all completed (None if none is): an evaluation, else a dependent of a
+        job this sweep finished, else the first in order. Once the sweep is stopping, only jobs whose product
+        is complete (their record is still to write)."""
         ready = [item for item in self.waiting if all(d in self.outcomes for d in self._inputs_in_sweep(item))]
         if stopping:
             ready = [item for item in ready if item.state == FINISHED]
         if not ready:
             return None
-        chosen = next((item for item in ready if self._inputs_in_sweep(item)), ready[0])
+        evaluations = (item for item in ready if item.job.command.product == EVALUATION_PRODUCT)
+        dependents = (item for item in ready if self._inputs_in_sweep(item))
+        chosen = next(evaluations, None) or next(dependents, ready[0])
         self.waiting.remove(chosen)
         return chosen
 

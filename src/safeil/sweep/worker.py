@@ -24,7 +24,7 @@ from typing import Any
 from safeil.algos.runs import EVALUATION_FILE, atomic_write_bytes, write_json_atomic
 from safeil.sweep.campaign import Job
 from safeil.sweep.carry import remove_carry, restore_carry, write_carry
-from safeil.sweep.commands import LOG_FILE, RECIPE_FILE
+from safeil.sweep.commands import EVALUATION_PRODUCT, LOG_FILE, RECIPE_FILE
 from safeil.sweep.durations import expected_seconds, logged_steps_and_seconds
 from safeil.sweep.jobs import (
     DONE,
@@ -157,7 +157,7 @@ def _run_command(job: Job, roots: Roots, arguments: Sequence[str], deadline: Dea
     JSON to ``evaluation.json``), and return its exit code."""
     run_directory = roots.run(job)
     log_path = run_directory / LOG_FILE
-    evaluation = job.command.product == "evaluation"
+    evaluation = job.command.product == EVALUATION_PRODUCT
     output_path = run_directory / f".{EVALUATION_FILE}.partial"
     with log_path.open("a") as log, output_path.open("w") if evaluation else log as output:
         log.write(f"$ safeil {' '.join(arguments)}\n")
