@@ -139,7 +139,7 @@ def run_sweep(
         try:
             with display:
                 _run_queue(ray, lambda item, needed: remote.remote(item.job, roots, peers, deadline, *needed),
-                           queue, workers, display, result, deadline)  # fmt: skip
+                           queue, display, result, deadline)  # fmt: skip
         finally:
             deadline.stop_file.unlink(missing_ok=True)
     return result
@@ -195,16 +195,17 @@ def _run_queue(
     ray: Any,
     submit: Callable[[PlannedJob, list[dict[str, Any]]], Any],
     queue: JobQueue,
-    workers: int,
     display: SweepDisplay,
     result: SweepResult,
     deadline: Deadline,
 ) -> None:
-    """Keep ``workers`` jobs handed to Ray (Ray's pattern of limiting pending tasks with ``ray.wait``), each
-    handed out once its inputs completed, until the queue is empty or the sweep stops; collect the outcomes."""
+    """Keep as many jobs handed to Ray as the cluster has CPUs (Ray's pattern of limiting pending tasks with
+    ``ray.wait``; re-read each round, so nodes that join are used), each handed out once its inputs
+    completed, until the queue is empty or the sweep stops; collect the outcomes."""
     pending: dict[Any, str] = {}
     stopping = False
     while True:
+        workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
         for blocked, ended in queue.blocked():
             reason = f"needs {', '.join(ended)}, which did not complete"
             _finish(display, result, blocked.job.directory, NOT_STARTED, reason)
