@@ -42,7 +42,7 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     deadline = Deadline(at=None, stop_file=tmp_path / "stop")
     expert, episodes = campaign.jobs
     assert run_job(expert, roots, campaign.jobs, deadline)["status"] == COMPLETED
-    done = run_job(episodes, roots, campaign.jobs, deadline, {"job": expert.directory, "status": COMPLETED})
+    done = run_job(episodes, roots, campaign.jobs, deadline)
     assert done["status"] == COMPLETED
     record = roots.record(episodes)
     built = json.loads((record / DATASET_RECORD_FILE).read_text())["sha256"]
@@ -50,7 +50,7 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     def rebuild() -> dict:
         (roots.run(episodes) / DATASET_FILE).unlink()  # a fresh clone: the record without the dataset
         before = {path.name: path.read_bytes() for path in record.iterdir()}
-        outcome = run_job(episodes, roots, campaign.jobs, deadline, {"job": expert.directory, "status": COMPLETED})
+        outcome = run_job(episodes, roots, campaign.jobs, deadline)
         assert outcome["status"] == COMPLETED and (roots.run(episodes) / DATASET_FILE).is_file()
         assert {path.name: path.read_bytes() for path in record.iterdir()} == before
         return outcome
@@ -112,7 +112,7 @@ def test_a_training_record_names_the_content_of_the_data_it_read(
     deadline = Deadline(at=None, stop_file=tmp_path / "stop")
     outcomes: list[dict] = []
     for job in campaign.jobs:
-        outcomes.append(run_job(job, roots, campaign.jobs, deadline, *outcomes[-1:]))
+        outcomes.append(run_job(job, roots, campaign.jobs, deadline))
         assert outcomes[-1]["status"] == COMPLETED, outcomes[-1]
     dataset = roots.run(campaign.jobs[1]) / DATASET_FILE
     job = json.loads((roots.record(campaign.jobs[2]) / JOB_FILE).read_text())

@@ -65,10 +65,8 @@ def test_the_queue_hands_out_a_finished_runs_dependent_next_and_drops_those_of_a
     # Only the experts wait for nothing; the evaluations wait for their experts.
     assert [hand_out(), hand_out()] == ["experts/toy/d1-s0", "experts/toy/d1-s1"]
     result.outcomes["experts/toy/d1-s1"] = COMPLETED
-    queue.outcomes["experts/toy/d1-s1"] = {"job": "experts/toy/d1-s1", "status": COMPLETED}
     # s1's evaluation goes before expert s2, which the campaign lists first.
     assert hand_out() == "evaluation/toy/s1"
-    assert queue.needed(PlannedJob(campaign.jobs[4], TO_DO, None)) == [queue.outcomes["experts/toy/d1-s1"]]
     result.outcomes["experts/toy/d1-s0"] = FAILED
     assert [(item.job.directory, ended) for item, ended in queue.blocked()] == [
         ("evaluation/toy/s0", ["experts/toy/d1-s0"])
@@ -76,7 +74,7 @@ def test_the_queue_hands_out_a_finished_runs_dependent_next_and_drops_those_of_a
     assert hand_out() == "experts/toy/d1-s2"
     assert hand_out() is None  # s2's evaluation waits for its expert
     # A stopping sweep hands out nothing new (only jobs whose product is complete and record still to write).
-    queue.outcomes["experts/toy/d1-s2"] = {"job": "experts/toy/d1-s2", "status": COMPLETED}
+    result.outcomes["experts/toy/d1-s2"] = COMPLETED
     assert queue.next_ready(stopping=True) is None
     assert hand_out() == "evaluation/toy/s2"
 

@@ -103,6 +103,11 @@ class Job:
     def label(self) -> str:
         return self.directory
 
+    @property
+    def input_directories(self) -> tuple[str, ...]:
+        """The directories of every job it needs, all roles together."""
+        return tuple(directory for directories in self.inputs.values() for directory in directories)
+
 
 @dataclass(frozen=True)
 class Campaign:
@@ -144,7 +149,7 @@ class Campaign:
         by_directory = {job.directory: job for job in self.jobs}
         pending = list(wanted)
         while pending:
-            for needed in itertools.chain.from_iterable(by_directory[pending.pop()].inputs.values()):
+            for needed in by_directory[pending.pop()].input_directories:
                 if needed not in wanted:
                     wanted.add(needed)
                     pending.append(needed)

@@ -44,7 +44,7 @@ def plan_jobs(jobs: Sequence[Job], roots: Roots, campaign_jobs: Sequence[Job]) -
         for job in jobs:
             if states[job.directory] == DONE:
                 continue
-            for needed in (directory for directories in job.inputs.values() for directory in directories):
+            for needed in job.input_directories:
                 source = by_directory[needed]
                 if (
                     states[needed] == DONE
@@ -75,8 +75,7 @@ def submission_order(to_run: Sequence[PlannedJob]) -> list[PlannedJob]:
     directories = {item.job.directory for item in to_run}
 
     def resumable_now(item: PlannedJob) -> bool:
-        inputs = (directory for needed in item.job.inputs.values() for directory in needed)
-        return item.state == PARTIAL and not any(directory in directories for directory in inputs)
+        return item.state == PARTIAL and not any(directory in directories for directory in item.job.input_directories)
 
     partial = sorted(
         (item for item in to_run if resumable_now(item)),

@@ -1,7 +1,7 @@
 """Run a campaign's jobs on Ray: a local Ray with N one-core workers by default, or the user's cluster.
 
-Every job to run becomes one Ray task (one CPU), handed to Ray once the jobs it needs have completed, with
-their outcomes as arguments; at most as many are handed out as the cluster has CPUs, so the sweep chooses
+Every job to run becomes one Ray task (one CPU), handed to Ray once the jobs it needs have completed; at
+most as many are handed out as the cluster has CPUs, so the sweep chooses
 which job runs next (:class:`JobQueue`) and Ray places it. A task whose command fails is retried once by
 Ray (``max_retries=1``, also when its worker dies). The sweep holds the lock of the runs root, so two sweeps of
 one campaign cannot run at once. On a cluster, every node must have safeil installed and see the
@@ -138,16 +138,16 @@ def run_sweep(
         queue = JobQueue(to_run, result)
         try:
             with display:
-                _run_queue(ray, lambda item, needed: remote.remote(item.job, roots, peers, deadline, *needed),
-                           queue, display, result, deadline)  # fmt: skip
+                _run_queue(ray, lambda item: remote.remote(item.job, roots, peers, deadline), queue, display, result,
+                           deadline)  # fmt: skip
         finally:
             deadline.stop_file.unlink(missing_ok=True)
     return result
 
 
 class JobQueue:
-    """The jobs of a sweep not yet handed to Ray, in :func:`submission_order`, and the outcomes of those that
-    finished. A job is handed out once every input it has among the sweep's jobs has completed. Evaluations
+    """The jobs of a sweep not yet handed to Ray, in :func:`submission_order`; ``result`` holds the outcomes of
+    those that ended. A job is handed out once every input it has among the sweep's jobs has completed. Evaluations
     go first (a minute each, and they make a finished run reportable), then the dependents of a job this
     sweep finished, then the rest: a run's evaluation does not wait behind every other run of the campaign."""
 
@@ -156,17 +156,18 @@ class JobQueue:
         # With the jobs another process is running (already "not started" in ``result``): their dependents wait.
         self.in_sweep = {item.job.directory for item in to_run} | set(result.outcomes)
         self.result = result
-        self.outcomes: dict[str, dict[str, Any]] = {}  # the completed jobs' outcomes, passed to their dependents
+
+    def _completed(self, directory: str) -> bool:
+        return self.result.outcomes.get(directory) == COMPLETED
 
     def _inputs_in_sweep(self, item: PlannedJob) -> list[str]:
-        inputs = (directory for needed in item.job.inputs.values() for directory in needed)
-        return [directory for directory in inputs if directory in self.in_sweep]
+        return [directory for directory in item.job.input_directories if directory in self.in_sweep]
 
     def blocked(self) -> list[tuple[PlannedJob, list[str]]]:
         """Jobs that cannot run because an input of theirs ended without completing (removed from the queue)."""
         found = []
         for item in list(self.waiting):
-            ended = [d for d in self._inputs_in_sweep(item) if d in self.result.outcomes and d not in self.outcomes]
+            ended = [d for d in self._inputs_in_sweep(item) if d in self.result.outcomes and not self._completed(d)]
             if ended:
                 self.waiting.remove(item)
                 found.append((item, ended))
@@ -176,7 +177,7 @@ class JobQueue:
         """The next job whose inputs have all completed (None if none is): an evaluation, else a dependent of a
         job this sweep finished, else the first in order. Once the sweep is stopping, only jobs whose product
         is complete (their record is still to write)."""
-        ready = [item for item in self.waiting if all(d in self.outcomes for d in self._inputs_in_sweep(item))]
+        ready = [item for item in self.waiting if all(self._completed(d) for d in self._inputs_in_sweep(item))]
         if stopping:
             ready = [item for item in ready if item.state == FINISHED]
         if not ready:
@@ -187,13 +188,10 @@ class JobQueue:
         self.waiting.remove(chosen)
         return chosen
 
-    def needed(self, item: PlannedJob) -> list[dict[str, Any]]:
-        return [self.outcomes[directory] for directory in self._inputs_in_sweep(item)]
-
 
 def _run_queue(
     ray: Any,
-    submit: Callable[[PlannedJob, list[dict[str, Any]]], Any],
+    submit: Callable[[PlannedJob], Any],
     queue: JobQueue,
     display: SweepDisplay,
     result: SweepResult,
@@ -211,7 +209,7 @@ def _run_queue(
             _finish(display, result, blocked.job.directory, NOT_STARTED, reason)
         stopping = stopping or stop_requested(deadline)
         while len(pending) < workers and (chosen := queue.next_ready(stopping)) is not None:
-            pending[submit(chosen, queue.needed(chosen))] = chosen.job.directory
+            pending[submit(chosen)] = chosen.job.directory
         if not pending:
             break
         try:
@@ -230,8 +228,6 @@ def _run_queue(
             except Exception as error:  # the job's JobFailed, or a worker that died twice
                 _finish(display, result, directory, FAILED, _error_text(error))
                 continue
-            if outcome["status"] == COMPLETED:
-                queue.outcomes[directory] = outcome
             _finish(display, result, directory, outcome["status"], outcome.get("reason", ""))
         display.refresh()
     for left in queue.waiting:  # left when the sweep stopped

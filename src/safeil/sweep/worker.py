@@ -16,7 +16,7 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -77,17 +77,13 @@ def _outcome(job: Job, status: str, **details: Any) -> dict[str, Any]:
     return {"job": job.directory, "status": status, **details}
 
 
-def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline, *needed: Mapping[str, Any]) -> dict:
-    """Run one job to completion, or until the deadline; returns its outcome (see ``COMPLETED``).
-
-    ``needed`` are the outcomes of the jobs it takes inputs from (Ray passes them once those finished).
+def run_job(job: Job, roots: Roots, peers: Sequence[Job], deadline: Deadline) -> dict:
+    """Run one job to completion, or until the deadline; returns its outcome (see ``COMPLETED``). The sweep
+    hands a job out only once the jobs it takes inputs from have completed (``safeil.sweep.runner.JobQueue``).
 
     Raises:
         JobFailed: when its command fails, with the end of its log.
     """
-    waiting = [outcome["job"] for outcome in needed if outcome["status"] != COMPLETED]
-    if waiting:
-        return _outcome(job, NOT_STARTED, reason=f"needs {', '.join(waiting)}, which did not complete")
     if not stop_requested(deadline):
         restore_carry(job, roots)  # a run stopped on another machine or clone resumes where it stopped
     by_directory = {peer.directory: peer for peer in peers}
