@@ -235,6 +235,28 @@ def test_states_and_expected_durations_follow_the_files(tmp_path: Path) -> None:
     assert job_state(fresh, roots) == FINISHED
 
 
+def test_a_training_job_expects_the_speed_of_its_own_grid_before_other_grids_of_its_task(tmp_path: Path) -> None:
+    # Two grids train on one task with recipes of different cost per step (one delivers its policy at the end).
+    grid = {"command": "train", "matrix": {"task": ["PointGoal1-v0"], "algo": ["gail"], "seed": [0, 1]},
+            "options": {"steps": 3_000_000}}  # fmt: skip
+    loaded = campaign({"campaign": {"runs": "r", "records": "c"}, "tasks": {"PointGoal1-v0": {"cost_limit": 25}},
+                       "grids": {"quick": grid, "slow": grid, "new": grid}})  # fmt: skip
+    roots = Roots(tmp_path / "r", tmp_path / "c")
+    for name, wall in (("quick", 1500.0), ("slow", 4500.0)):
+        record = roots.record(loaded.job(f"{name}/PointGoal1-v0/gail-d25-s0"))
+        _progress(record, [(3_000_000, wall - 100.0)])
+        (record / "job.json").write_text(json.dumps({"run": {"elapsed_s": wall}}))
+
+    def expected(directory: str) -> float | None:
+        job = loaded.job(directory)
+        return expected_seconds(job, command_line(job, roots, {}), loaded.jobs, roots)
+
+    assert expected("slow/PointGoal1-v0/gail-d25-s1") == pytest.approx(4500.0)
+    assert expected("quick/PointGoal1-v0/gail-d25-s1") == pytest.approx(1500.0)
+    # A grid with nothing finished: every finished run of the task, 6000 s over 6e6 steps.
+    assert expected("new/PointGoal1-v0/gail-d25-s0") == pytest.approx(3000.0)
+
+
 def test_a_plan_reads_each_runs_progress_once_and_gives_every_job_its_own_estimate(  # type: ignore[no-untyped-def]
     tmp_path: Path, monkeypatch
 ) -> None:

@@ -68,9 +68,18 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     assert reason.startswith("rebuilt with the same trajectories as its record") and built[:12] in reason
     assert read_content_checksum(rebuilt) == summary["content_sha256"]
 
-    # As on another processor, whose rounding gives other episodes: the record made elsewhere is kept.
+    # As on another machine whose arrays differ in some bytes while every episode's seed, return and cost
+    # agree: said so, and the record made elsewhere is kept.
     (record / DATASET_RECORD_FILE).write_text(json.dumps({**summary, "content_sha256": "0" * 64}))
     job = json.loads((record / JOB_FILE).read_text())
+    reason = rebuild()["reason"]
+    assert reason.startswith("rebuilt with the same seed, return and cost in every trajectory as its record, but")
+    assert "its record's 000000000000" in reason and "record is kept" in reason
+    # As on another processor, whose rounding gives other episodes.
+    other_episodes = [{**row, "episode_return": row["episode_return"] + 1.0} for row in summary["trajectories"]]
+    (record / DATASET_RECORD_FILE).write_text(
+        json.dumps({**summary, "content_sha256": "0" * 64, "trajectories": other_episodes})
+    )
     reason = rebuild()["reason"]
     assert reason.startswith("rebuilt on this machine with other trajectories") and built[:12] in reason
     assert "record is kept" in reason

@@ -1,9 +1,12 @@
 """How long a job will take, from the measured speed of earlier jobs; and ``--budget`` values.
 
-A training job's expected duration is its remaining environment steps times the seconds per step of the
-campaign's finished jobs with the same command and task (their record's wall time over their steps), or,
-when none has finished, of the epochs its partial runs have logged. Other jobs (datasets, evaluations)
-take the mean wall time of finished jobs of their grid. With nothing measured, the estimate is unknown.
+A training job's expected duration is its remaining environment steps times a measured number of seconds
+per step, taken from the nearest finished jobs: those of its own grid and task (the same recipe, so the same
+delivery and evaluation at the end), failing those the campaign's finished jobs with the same command and
+task (other recipes, whose wall time per step can differ several-fold), each as their record's wall time over
+their steps. When none has finished, the epochs its partial runs have logged give it. Other jobs (datasets,
+evaluations) take the mean wall time of finished jobs of their grid. With nothing measured, the estimate is
+unknown.
 """
 
 from __future__ import annotations
@@ -113,20 +116,25 @@ def measure(job: Job, roots: Roots) -> Measurement:
     return Measurement(steps, seconds, _record_wall_time(job, roots))
 
 
-def seconds_per_step(own: Measurement, peers: Iterable[Measurement]) -> float | None:
-    """Seconds per environment step: the finished peers' wall time over their steps, or else the epochs
-    logged by the unfinished peers and the job itself."""
-    finished_steps = finished_seconds = logged_steps = logged_seconds = 0.0
-    for peer in peers:
-        if peer.wall is not None and peer.steps > 0:
-            finished_steps, finished_seconds = finished_steps + peer.steps, finished_seconds + peer.wall
-        elif peer.steps > 0:
-            logged_steps, logged_seconds = logged_steps + peer.steps, logged_seconds + peer.seconds
-    if finished_steps > 0:
-        return finished_seconds / finished_steps
-    if logged_steps + own.steps > 0 and logged_seconds + own.seconds > 0:
-        return (logged_seconds + own.seconds) / (logged_steps + own.steps)
-    return None
+def _finished_seconds_per_step(peers: Iterable[Measurement]) -> float | None:
+    """The finished peers' wall time over their steps, or None when none has finished."""
+    finished = [peer for peer in peers if peer.wall is not None and peer.steps > 0]
+    steps = sum(peer.steps for peer in finished)
+    return sum(peer.wall or 0.0 for peer in finished) / steps if steps > 0 else None
+
+
+def seconds_per_step(own: Measurement, nearest: Sequence[Measurement], similar: Sequence[Measurement]) -> float | None:
+    """Seconds per environment step: the finished ``nearest`` peers' wall time over their steps, failing
+    those the finished ``similar`` ones' (``nearest`` is part of ``similar``), or else the epochs logged by
+    the unfinished similar peers and the job itself."""
+    for peers in (nearest, similar):
+        rate = _finished_seconds_per_step(peers)
+        if rate is not None:
+            return rate
+    unfinished = [peer for peer in similar if peer.wall is None and peer.steps > 0]
+    logged_steps = own.steps + sum(peer.steps for peer in unfinished)
+    logged_seconds = own.seconds + sum(peer.seconds for peer in unfinished)
+    return logged_seconds / logged_steps if logged_steps > 0 and logged_seconds > 0 else None
 
 
 class Durations:
@@ -159,9 +167,15 @@ class Durations:
             ]
             known = [wall for wall in walls if wall is not None]
             return sum(known) / len(known) if known else None
-        similar = self._by_command_and_task[(job.command.name, job.parameter_map["task"])]
+        task = job.parameter_map["task"]
+        similar = [
+            peer for peer in self._by_command_and_task[(job.command.name, task)] if peer.directory != job.directory
+        ]
+        nearest = [peer for peer in similar if peer.grid == job.grid]
         own = self._measurement(job).still_to_run
-        rate = seconds_per_step(own, (self._measurement(peer) for peer in similar if peer.directory != job.directory))
+        rate = seconds_per_step(
+            own, [self._measurement(peer) for peer in nearest], [self._measurement(peer) for peer in similar]
+        )
         if rate is None or not math.isfinite(rate):
             return None
         return max(0.0, steps - own.steps) * rate

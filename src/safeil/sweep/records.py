@@ -202,17 +202,23 @@ def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
     if recorded.get("sha256") == rebuilt:
         return "rebuilt, identical to its record"
     recorded_file = str(recorded.get("sha256"))[:12]
-    if "content_sha256" in recorded:
-        content = _content_checksum(path)
-        if recorded["content_sha256"] == content:
-            return (
-                f"rebuilt with the same trajectories as its record (content SHA-256 {content[:12]}); the file "
-                f"differs in its metadata only (SHA-256 {rebuilt[:12]}, its record's {recorded_file})"
-            )
-    elif _trajectory_rows(recorded.get("trajectories")) == _trajectory_rows(_dataset_summary(path)["trajectories"]):
+    content = _content_checksum(path)
+    if recorded.get("content_sha256") == content:
         return (
-            f"rebuilt with the same seed, return and cost in every trajectory as its record; the file's SHA-256 "
-            f"{rebuilt[:12]} is not its record's {recorded_file}, which has no content digest to compare in full"
+            f"rebuilt with the same trajectories as its record (content SHA-256 {content[:12]}); the file "
+            f"differs in its metadata only (SHA-256 {rebuilt[:12]}, its record's {recorded_file})"
+        )
+    if _trajectory_rows(recorded.get("trajectories")) == _trajectory_rows(_dataset_summary(path)["trajectories"]):
+        if "content_sha256" not in recorded:
+            return (
+                f"rebuilt with the same seed, return and cost in every trajectory as its record; the file's "
+                f"SHA-256 {rebuilt[:12]} is not its record's {recorded_file}, which has no content digest to "
+                "compare in full"
+            )
+        return (
+            f"rebuilt with the same seed, return and cost in every trajectory as its record, but other array "
+            f"bytes (content SHA-256 {content[:12]}, its record's {str(recorded['content_sha256'])[:12]}); jobs "
+            "that use it train on the rebuilt dataset, and the record is kept"
         )
     return (
         f"rebuilt on this machine with other trajectories than its record (SHA-256 {rebuilt[:12]}, not "
