@@ -14,6 +14,7 @@ from safeil.data.format import read_content_checksum
 from safeil.sweep.campaign import parse_campaign
 from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE
 from safeil.sweep.jobs import Roots
+from safeil.sweep.records import rebuilt_dataset_note
 from safeil.sweep.worker import COMPLETED, Deadline, run_job
 
 DOCUMENT = {
@@ -68,30 +69,31 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     assert reason.startswith("rebuilt with the same trajectories as its record") and built[:12] in reason
     assert read_content_checksum(rebuilt) == summary["content_sha256"]
 
-    # As on another machine whose arrays differ in some bytes while every episode's seed, return and cost
-    # agree: said so, and the record made elsewhere is kept.
-    (record / DATASET_RECORD_FILE).write_text(json.dumps({**summary, "content_sha256": "0" * 64}))
-    job = json.loads((record / JOB_FILE).read_text())
-    reason = rebuild()["reason"]
-    assert reason.startswith("rebuilt with the same seed, return and cost in every trajectory as its record, but")
-    assert "its record's 000000000000" in reason and "record is kept" in reason
-    # As on another processor, whose rounding gives other episodes.
+    # As on another processor, whose rounding gives other episodes: the record made elsewhere is kept.
     other_episodes = [{**row, "episode_return": row["episode_return"] + 1.0} for row in summary["trajectories"]]
     (record / DATASET_RECORD_FILE).write_text(
         json.dumps({**summary, "content_sha256": "0" * 64, "trajectories": other_episodes})
     )
+    job = json.loads((record / JOB_FILE).read_text())
     reason = rebuild()["reason"]
     assert reason.startswith("rebuilt on this machine with other trajectories") and built[:12] in reason
     assert "record is kept" in reason
     assert json.loads((record / JOB_FILE).read_text()) == job
 
+    # The other verdicts compare the same rebuilt file with other records, so they need no rebuild.
+    def verdict(dataset_record: dict) -> str:
+        (record / DATASET_RECORD_FILE).write_text(json.dumps(dataset_record))
+        return rebuilt_dataset_note(episodes, roots)
+
+    # The same episodes (seed, return and cost) in other array bytes, as from another machine.
+    reason = verdict({**summary, "content_sha256": "0" * 64})
+    assert reason.startswith("rebuilt with the same seed, return and cost in every trajectory as its record, but")
+    assert "its record's 000000000000" in reason and "record is kept" in reason
     # A record without a content digest is compared by each trajectory's seed, return and cost.
     older = {key: value for key, value in summary.items() if key != "content_sha256"}
-    (record / DATASET_RECORD_FILE).write_text(json.dumps(older))
-    assert rebuild()["reason"].startswith("rebuilt with the same seed, return and cost in every trajectory")
-    older["trajectories"][-1]["episode_cost"] += 1.0
-    (record / DATASET_RECORD_FILE).write_text(json.dumps(older))
-    assert rebuild()["reason"].startswith("rebuilt on this machine with other trajectories")
+    reason = verdict(older)
+    assert reason.startswith("rebuilt with the same seed, return and cost in every trajectory") and "but" not in reason
+    assert verdict({**older, "trajectories": other_episodes}).startswith("rebuilt on this machine with other")
 
 
 def test_a_training_record_names_the_content_of_the_data_it_read(
