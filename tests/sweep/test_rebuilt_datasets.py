@@ -8,9 +8,10 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from safeil.data.format import read_content_checksum
+from safeil.data.format import read_content_checksum, read_dataset
 from safeil.sweep.campaign import parse_campaign
 from safeil.sweep.commands import DATASET_FILE, DATASET_RECORD_FILE, JOB_FILE
 from safeil.sweep.jobs import Roots
@@ -59,6 +60,16 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     assert rebuild()["reason"] == "rebuilt, identical to its record"
     summary = json.loads((record / DATASET_RECORD_FILE).read_text())
     assert summary["content_sha256"] == read_content_checksum(roots.run(episodes) / DATASET_FILE)
+    # Each array's digest runs over its trajectories in order (docs/data_format.md, "Checksums").
+    trajectories = read_dataset(roots.run(episodes) / DATASET_FILE).trajectories
+    observations = hashlib.sha256()
+    for trajectory in trajectories:
+        array = np.ascontiguousarray(trajectory.observations, dtype=trajectory.observations.dtype.newbyteorder("<"))
+        shape = ",".join(str(size) for size in array.shape)
+        observations.update(f"observations\0{array.dtype.str}\0[{shape}]\0".encode() + array.tobytes())
+    assert summary["array_sha256"]["observations"] == observations.hexdigest()
+    assert set(summary["array_sha256"]) == {"observations", "actions", "rewards", "costs", "terminations",
+                                            "truncations"}  # fmt: skip
 
     # As on a fresh clone: the expert's run is gone and the build reads its record's slim policy. The
     # trajectories are the same; the file is not, since its metadata names where the expert was read from.
@@ -86,9 +97,13 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
         return rebuilt_dataset_note(episodes, roots)
 
     # The same episodes (seed, return and cost) in other array bytes, as from another machine.
-    reason = verdict({**summary, "content_sha256": "0" * 64})
+    arrays = {**summary["array_sha256"], "actions": "0" * 64}
+    reason = verdict({**summary, "content_sha256": "0" * 64, "array_sha256": arrays})
     assert reason.startswith("rebuilt with the same seed, return and cost in every trajectory as its record, but")
-    assert "its record's 000000000000" in reason and "record is kept" in reason
+    assert "other bytes in its actions (" in reason and "its record's 000000000000" in reason, reason
+    assert "record is kept" in reason
+    unnamed = {key: value for key, value in summary.items() if key != "array_sha256"}  # a record without them
+    assert "other bytes in its arrays (" in verdict({**unnamed, "content_sha256": "0" * 64})
     # A record without a content digest is compared by each trajectory's seed, return and cost.
     older = {key: value for key, value in summary.items() if key != "content_sha256"}
     reason = verdict(older)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -86,6 +86,20 @@ def content_checksum(env_id: str, spaces: Mapping[str, np.ndarray], trajectory_c
         digest.update(_array_bytes(name, np.asarray(spaces[name])))
     digest.update(canonical_json(trajectory_checksums).encode())
     return digest.hexdigest()
+
+
+def array_checksums(trajectories: Sequence[Mapping[str, np.ndarray]]) -> dict[str, str]:
+    """SHA-256 (hex) of each array name over all trajectories: for ``observations``, the bytes
+    ``name NUL dtype NUL shape NUL data`` of every trajectory's observations in order, as in the
+    trajectory digest; the same for the other five names.
+
+    Not stored in a dataset file. A sweep's dataset record carries them, so that a rebuild whose content
+    digest differs can say which arrays differ (docs/data_format.md, "Checksums")."""
+    digests = {name: hashlib.sha256() for name in ARRAY_NAMES}
+    for arrays in trajectories:
+        for name in ARRAY_NAMES:
+            digests[name].update(_array_bytes(name, np.asarray(arrays[name])))
+    return {name: digest.hexdigest() for name, digest in digests.items()}
 
 
 def canonical_json(value: Any) -> str:

@@ -41,6 +41,7 @@ def file_sha256(path: Path) -> str:
 def _dataset_summary(path: Path) -> dict[str, Any]:
     from safeil.commands.data import summarise
     from safeil.data.format import read_content_checksum, read_dataset
+    from safeil.data.integrity import array_checksums
 
     dataset = read_dataset(path)
     limit = dataset.metadata.get("label_limit")
@@ -50,6 +51,7 @@ def _dataset_summary(path: Path) -> dict[str, Any]:
         "file": DATASET_FILE,
         "sha256": file_sha256(path),
         "content_sha256": read_content_checksum(path),
+        "array_sha256": array_checksums([trajectory.arrays() for trajectory in dataset.trajectories]),
         "bytes": path.stat().st_size,
         **summary,
     }
@@ -194,8 +196,10 @@ def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
     experts' sampled actions go through torch's CPU kernels, whose rounding depends on the processor, and
     the tasks' chaotic contacts turn a last-bit difference into another episode. Same trajectories may
     still make another file: its metadata names where the experts were read from (their run directories,
-    or on a fresh clone their records' policies). The content digest tells the two apart; a record written
-    before it existed is compared by each trajectory's seed, return and cost (docs/sweep.md)."""
+    or on a fresh clone their records' policies). The content digest tells the two apart; when it differs
+    while every trajectory's seed, return and cost agree, the per-array digests name the arrays that
+    differ. A record written before the content digest existed is compared by each trajectory's seed,
+    return and cost (docs/sweep.md)."""
     recorded = read_dataset_record(roots.record(job))
     path = roots.run(job) / DATASET_FILE
     rebuilt = file_sha256(path)
@@ -208,7 +212,8 @@ def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
             f"rebuilt with the same trajectories as its record (content SHA-256 {content[:12]}); the file "
             f"differs in its metadata only (SHA-256 {rebuilt[:12]}, its record's {recorded_file})"
         )
-    if _trajectory_rows(recorded.get("trajectories")) == _trajectory_rows(_dataset_summary(path)["trajectories"]):
+    summary = _dataset_summary(path)
+    if _trajectory_rows(recorded.get("trajectories")) == _trajectory_rows(summary["trajectories"]):
         if "content_sha256" not in recorded:
             return (
                 f"rebuilt with the same seed, return and cost in every trajectory as its record; the file's "
@@ -216,14 +221,25 @@ def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
                 "compare in full"
             )
         return (
-            f"rebuilt with the same seed, return and cost in every trajectory as its record, but other array "
-            f"bytes (content SHA-256 {content[:12]}, its record's {str(recorded['content_sha256'])[:12]}); jobs "
-            "that use it train on the rebuilt dataset, and the record is kept"
+            f"rebuilt with the same seed, return and cost in every trajectory as its record, but other bytes in "
+            f"{_differing_arrays(recorded, summary)} (content SHA-256 {content[:12]}, its record's "
+            f"{str(recorded['content_sha256'])[:12]}); jobs that use it train on the rebuilt dataset, and the record "
+            "is kept"
         )
     return (
         f"rebuilt on this machine with other trajectories than its record (SHA-256 {rebuilt[:12]}, not "
         f"{recorded_file}); jobs that use it train on the rebuilt dataset, and the record is kept"
     )
+
+
+def _differing_arrays(recorded: dict[str, Any], rebuilt: dict[str, Any]) -> str:
+    """Which arrays of two dataset summaries differ, by their per-array digests: "its actions and
+    observations"; "its arrays" when the record has no such digests."""
+    theirs, ours = recorded.get("array_sha256"), rebuilt.get("array_sha256")
+    if not isinstance(theirs, dict) or not isinstance(ours, dict):
+        return "its arrays"
+    differing = sorted(name for name in ours if theirs.get(name) != ours[name])
+    return "its " + " and ".join(differing) if differing else "its arrays"
 
 
 def _trajectory_rows(trajectories: Any) -> list[tuple[Any, ...]] | None:
