@@ -104,6 +104,8 @@ def test_a_rebuilt_dataset_never_replaces_its_record(tmp_path: Path, monkeypatch
     assert "record is kept" in reason
     unnamed = {key: value for key, value in summary.items() if key != "array_sha256"}  # a record without them
     assert "other bytes in its arrays (" in verdict({**unnamed, "content_sha256": "0" * 64})
+    # Every array agrees: the rest of the content digest (space bounds, environment id) differs.
+    assert "other bytes in its space bounds or environment id (" in verdict({**summary, "content_sha256": "0" * 64})
     # A record without a content digest is compared by each trajectory's seed, return and cost.
     older = {key: value for key, value in summary.items() if key != "content_sha256"}
     reason = verdict(older)

@@ -234,12 +234,13 @@ def rebuilt_dataset_note(job: Job, roots: Roots) -> str:
 
 def _differing_arrays(recorded: dict[str, Any], rebuilt: dict[str, Any]) -> str:
     """Which arrays of two dataset summaries differ, by their per-array digests: "its actions and
-    observations"; "its arrays" when the record has no such digests."""
+    observations"; "its arrays" when the record has no such digests; its space bounds or environment
+    (the rest of the content digest) when every array agrees."""
     theirs, ours = recorded.get("array_sha256"), rebuilt.get("array_sha256")
     if not isinstance(theirs, dict) or not isinstance(ours, dict):
         return "its arrays"
     differing = sorted(name for name in ours if theirs.get(name) != ours[name])
-    return "its " + " and ".join(differing) if differing else "its arrays"
+    return "its " + " and ".join(differing) if differing else "its space bounds or environment id"
 
 
 def _trajectory_rows(trajectories: Any) -> list[tuple[Any, ...]] | None:
